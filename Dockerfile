@@ -1,0 +1,15 @@
+# A thin layer over the README's own commands: `make setup` installs, `make run` is the main job.
+# Mount a host folder on /app/out to keep what the run writes.
+FROM python:3.11-slim
+
+# hadolint ignore=DL3008
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends make \
+    && rm -rf /var/lib/apt/lists/*
+
+WORKDIR /app
+COPY . /app
+RUN make setup
+
+VOLUME ["/app/out"]
+CMD ["make", "run"]

@@ -1,0 +1,145 @@
+"""Batched particle-world physics: many worlds as arrays, one step without Python loops.
+
+State arrays are ``[worlds, entities, 2]`` with agents first, then landmarks (MPE's
+order). Only agents move; landmarks are static. Numbers and step order follow openai
+MPE's ``core.py`` (see ``scenarios.md``); ``integrator="farama"`` follows mpe2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import PhysicsConfig
+
+
+@dataclass
+class WorldState:
+    """The mutable state of ``W`` worlds.
+
+    pos, vel: ``[W, E, 2]`` float64; radius: ``[W, E]`` (per world, since purple agents
+    grow); accel: ``[W, A]``; comm: ``[W, A, dim_c]`` (simple_world_comm's broadcast);
+    mutated: ``[W, A]`` bool; t: steps taken this episode (all worlds in lockstep).
+    """
+
+    pos: np.ndarray
+    vel: np.ndarray
+    radius: np.ndarray
+    accel: np.ndarray
+    comm: np.ndarray
+    mutated: np.ndarray
+    t: int = 0
+
+    def copy(self) -> WorldState:
+        return WorldState(
+            self.pos.copy(),
+            self.vel.copy(),
+            self.radius.copy(),
+            self.accel.copy(),
+            self.comm.copy(),
+            self.mutated.copy(),
+            self.t,
+        )
+
+
+@dataclass(frozen=True)
+class Bodies:
+    """Static per-entity properties of a scene.
+
+    n_agents: ``A`` (the first ``A`` entities, all movable); colliders: indices of
+    entities that exert contact forces; max_speed: ``[A]`` (``inf`` = none).
+    """
+
+    n_agents: int
+    colliders: np.ndarray
+    max_speed: np.ndarray
+    mass: np.ndarray
+
+
+def action_force(actions: np.ndarray, accel: np.ndarray, sign: str) -> np.ndarray:
+    """Force from 5-vector actions ``[W, A, 5]`` (index 0 is no-op) -> ``[W, A, 2]``.
+
+    openai reads u = (a1 - a2, a3 - a4); Farama (mpe2) flipped it to (a2 - a1, a4 - a3).
+    """
+    if sign == "openai":
+        u = actions[..., 1::2] - actions[..., 2::2]
+    else:
+        u = actions[..., 2::2] - actions[..., 1::2]
+    return u * accel[..., None]
+
+
+def contact_forces(
+    pos: np.ndarray, radius: np.ndarray, bodies: Bodies, physics: PhysicsConfig
+) -> np.ndarray:
+    """Soft contact force on each agent ``[W, A, 2]`` from every other collider.
+
+    MPE's penetration ``k * logaddexp(0, -(d - (r_a + r_b)) / k)`` acts even between
+    discs that do not touch. At d = 0 openai divides by zero; here the direction is 0.
+    """
+    c = bodies.colliders
+    p = pos[:, c]
+    delta = p[:, :, None, :] - p[:, None, :, :]
+    dist = np.sqrt(np.einsum("wabk,wabk->wab", delta, delta))
+    r = radius[:, c]
+    k = physics.contact_margin
+    pen = np.logaddexp(0.0, -(dist - (r[:, :, None] + r[:, None, :])) / k) * k
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(dist > 0, physics.contact_force * pen / dist, 0.0)
+    force = np.einsum("wab,wabk->wak", scale, delta)
+    out = np.zeros(pos.shape[:1] + (bodies.n_agents, 2))
+    agent_rows = c < bodies.n_agents
+    out[:, c[agent_rows]] = force[:, agent_rows]
+    return out
+
+
+def integrate(state: WorldState, force: np.ndarray, bodies: Bodies, physics: PhysicsConfig) -> None:
+    """Semi-implicit Euler on the agents, in place; ``force`` is ``[W, A, 2]``."""
+    n = bodies.n_agents
+    pos = state.pos[:, :n]
+    vel = state.vel[:, :n]
+    if physics.integrator == "farama":
+        pos += vel * physics.dt
+    vel *= 1.0 - physics.damping
+    vel += (force / bodies.mass[:, None]) * physics.dt
+    speed = np.sqrt(vel[..., 0] ** 2 + vel[..., 1] ** 2)
+    over = speed > bodies.max_speed
+    if over.any():
+        # same expression as MPE (v / |v| * max), so parity holds to rounding
+        capped = vel / np.where(over, speed, 1.0)[..., None] * bodies.max_speed[:, None]
+        vel[:] = np.where(over[..., None], capped, vel)
+    if physics.integrator == "openai":
+        pos += vel * physics.dt
+
+
+def clamp_to_box(state: WorldState, rows: np.ndarray, half: float) -> None:
+    """Hard wall: clamp agents ``rows`` to [-half, half]^2 and zero the outward velocity."""
+    if rows.size == 0:
+        return
+    p = state.pos[:, rows]
+    v = state.vel[:, rows]
+    hi = p > half
+    lo = p < -half
+    if not (hi.any() or lo.any()):
+        return
+    np.clip(p, -half, half, out=p)
+    v[hi & (v > 0)] = 0.0
+    v[lo & (v < 0)] = 0.0
+    state.pos[:, rows] = p
+    state.vel[:, rows] = v
+
+
+def overlaps(pos_a: np.ndarray, r_a: np.ndarray, pos_b: np.ndarray, r_b: np.ndarray) -> np.ndarray:
+    """MPE's strict ``is_collision``: ``|p_a - p_b| < r_a + r_b`` for every pair.
+
+    pos_a ``[W, n, 2]``, r_a ``[W, n]``, pos_b ``[W, m, 2]``, r_b ``[W, m]`` -> ``[W, n, m]``.
+    """
+    delta = pos_a[:, :, None, :] - pos_b[:, None, :, :]
+    dist = np.sqrt(np.einsum("wnmk,wnmk->wnm", delta, delta))
+    return dist < r_a[:, :, None] + r_b[:, None, :]
+
+
+def pair_distances(pos_a: np.ndarray, pos_b: np.ndarray) -> np.ndarray:
+    """Euclidean distances ``[W, n, m]`` between two sets of points."""
+    delta = pos_a[:, :, None, :] - pos_b[:, None, :, :]
+    return np.sqrt(np.einsum("wnmk,wnmk->wnm", delta, delta))

@@ -1,0 +1,220 @@
+"""The paper's two scenes (Sections 4.2 and 4.3) on the batched core.
+
+Blue detection agents chase; red interference agents, and in the tracking scene purple
+mutable ones, evade. Two gray hidden areas mask positions (D17), two black obstacles
+block movement. In the prediction scene the red agents are confined to the red dashed
+box (D18); in the tracking scene a purple agent grows when it is detected (D19).
+Rewards are Eq. 11 / Eq. 12 plus the collision term (D16).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import SceneConfig
+from ..core import Bodies, WorldState, clamp_to_box, overlaps, pair_distances
+from .base import EntityStyle, Scenario, boundary_penalty, others_index, visibility
+
+BLUE = (0.25, 0.35, 0.85)
+RED = (0.85, 0.25, 0.25)
+PURPLE = (0.6, 0.25, 0.75)
+GRAY = (0.6, 0.6, 0.6)
+BLACK = (0.05, 0.05, 0.05)
+
+
+class PaperScene(Scenario):
+    """Prediction or tracking scene, chosen by the config (``PredictionConfig`` etc.)."""
+
+    def __init__(self, config: SceneConfig) -> None:
+        c = config
+        self.config = c
+        self.n_det = c.n_detectors
+        self.n_red = c.n_interferers
+        self.n_mut = c.n_mutable
+        self.n_tgt = self.n_red + self.n_mut
+        a = self.n_det + self.n_tgt
+        self.agent_names = (
+            [f"detector_{i}" for i in range(self.n_det)]
+            + [f"interferer_{i}" for i in range(self.n_red)]
+            + [f"mutable_{i}" for i in range(self.n_mut)]
+        )
+        n_obs, n_hid = c.n_obstacles, c.n_hidden
+        self.det = np.arange(self.n_det)
+        self.tgt = np.arange(self.n_det, a)
+        self.mut = np.arange(self.n_det + self.n_red, a)
+        self.obstacles = np.arange(a, a + n_obs)
+        self.hidden = np.arange(a + n_obs, a + n_obs + n_hid)
+        self.base_radius = np.array(
+            [c.detector_radius] * self.n_det
+            + [c.interferer_radius] * self.n_tgt
+            + [c.obstacle_radius] * n_obs
+            + [c.hidden_radius] * n_hid
+        )
+        max_speed = np.array(
+            [c.detector_max_speed] * self.n_det + [c.interferer_max_speed] * self.n_tgt
+        )
+        # hidden areas have collide = False: they exert no contact force
+        self.bodies = Bodies(a, np.arange(a + n_obs), max_speed, np.ones(a))
+        self.styles = (
+            [EntityStyle(n, "agent", BLUE) for n in self.agent_names[: self.n_det]]
+            + [
+                EntityStyle(n, "agent", RED)
+                for n in self.agent_names[self.n_det : self.n_det + self.n_red]
+            ]
+            + [
+                EntityStyle(n, "mutable", PURPLE)
+                for n in self.agent_names[self.n_det + self.n_red :]
+            ]
+            + [EntityStyle(f"obstacle_{i}", "obstacle", BLACK) for i in range(n_obs)]
+            + [EntityStyle(f"hidden_{i}", "hidden", GRAY) for i in range(n_hid)]
+        )
+        self.max_cycles = c.max_cycles
+        self.arena_half = c.half_extent if c.arena == "walls" else None
+        self.red_box = c.red_box
+        self.red_rows = self.tgt  # red and purple agents share the box rule (D18)
+        self._others_det = others_index(self.det, a)
+        self._others_tgt = others_index(self.tgt, a)
+        self._tgt_others = others_index(np.arange(self.n_tgt), self.n_tgt) + self.n_det
+        n_lm = n_obs + n_hid
+        det_dim = 4 + 2 * n_lm + 2 * (a - 1) + 2 * self.n_tgt + n_hid
+        tgt_dim = 4 + 2 * n_lm + 2 * (a - 1) + n_hid + 2 * (self.n_tgt - 1)
+        self.obs_dims = [det_dim] * self.n_det + [tgt_dim] * self.n_tgt
+        self.action_dims = [5] * a
+        self.accel = np.array(
+            [c.accel_detector or c.accel] * self.n_det
+            + [c.accel_interference or c.accel] * self.n_tgt
+        )
+
+    # ----- reset -----------------------------------------------------------------
+    def reset(self, rng: np.random.Generator, n_worlds: int) -> WorldState:
+        c = self.config
+        half = c.half_extent
+        w = n_worlds
+        pos = np.zeros((w, self.n_entities, 2))
+        if c.red_box is None:
+            pos[:, : self.n_agents] = rng.uniform(-half, half, (w, self.n_agents, 2))
+        else:
+            pos[:, self.tgt] = rng.uniform(-c.red_box, c.red_box, (w, self.n_tgt, 2))
+            pos[:, self.det] = _outside_box(rng, (w, self.n_det), half, c.red_box)
+        n_lm = len(self.obstacles) + len(self.hidden)
+        pos[:, self.n_agents :] = rng.uniform(-c.landmark_range, c.landmark_range, (w, n_lm, 2))
+        if c.accel_range is None:
+            accel = np.broadcast_to(self.accel, (w, self.n_agents))
+        else:
+            accel = rng.uniform(c.accel_range[0], c.accel_range[1], (w, self.n_agents))
+        return self.new_state(pos, accel)
+
+    # ----- walls and the red box (D7, D18) -------------------------------------
+    def confine(self, state: WorldState) -> None:
+        if self.arena_half is not None:
+            clamp_to_box(state, np.arange(self.n_agents), self.arena_half)
+        if self.red_box is not None:
+            clamp_to_box(state, self.red_rows, self.red_box)
+
+    # ----- rewards, infos, mutation --------------------------------------------
+    def evaluate(
+        self, state: WorldState, rng: np.random.Generator
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        c = self.config
+        pd, pt = state.pos[:, self.det], state.pos[:, self.tgt]
+        dist = pair_distances(pd, pt)  # [W, D, T]
+        touch = overlaps(pd, state.radius[:, self.det], pt, state.radius[:, self.tgt])
+        det_hits = touch.sum(2)
+        tgt_hits = touch.sum(1)
+        if c.collision_credit == "shared":
+            det_bonus = np.broadcast_to(touch.sum((1, 2))[:, None], det_hits.shape)
+        else:
+            det_bonus = det_hits
+        rew = np.empty((state.pos.shape[0], self.n_agents))
+        rew[:, self.det] = -0.1 * dist.sum(2) + c.collision_bonus * det_bonus  # Eq. 11 + D16
+        rew[:, self.tgt] = 0.9 * dist.sum(1) - c.collision_bonus * tgt_hits  # Eq. 12 + D16
+        if c.arena == "open":
+            rew[:, self.tgt] -= boundary_penalty(pt)
+        collisions = np.concatenate([det_hits, tgt_hits], axis=1)
+        # D19: growth happens after this step's collision test and rewards
+        if self.n_mut and c.mutation.enabled:
+            self._mutate(state, tgt_hits[:, self.n_red :] > 0, rng)
+        infos = {
+            "collisions": collisions,
+            "in_area": self.in_area(state),
+            "radius": state.radius[:, : self.n_agents].copy(),
+            "mutated": state.mutated[:, : self.n_agents].copy(),
+        }
+        if self.red_box is not None:
+            infos["in_red_box"] = (np.abs(pd) <= self.red_box).all(-1)
+        return rew, infos
+
+    def _mutate(self, state: WorldState, hit: np.ndarray, rng: np.random.Generator) -> None:
+        m = self.config.mutation
+        rows = self.mut
+        if m.mode == "cumulative":
+            grown = np.minimum(state.radius[:, rows] * m.growth, m.max_radius)
+            state.radius[:, rows] = np.where(hit, grown, state.radius[:, rows])
+        else:
+            new = hit & ~state.mutated[:, rows]
+            if m.mode == "random":
+                factor = rng.uniform(1.0, m.growth, new.shape)
+            else:
+                factor = m.growth
+            state.radius[:, rows] = np.where(
+                new, state.radius[:, rows] * factor, state.radius[:, rows]
+            )
+        state.mutated[:, rows] |= hit
+
+    def in_area(self, state: WorldState) -> np.ndarray:
+        """``[W, A, H]``: does agent a's disc overlap hidden area h."""
+        a = self.n_agents
+        return overlaps(
+            state.pos[:, :a],
+            state.radius[:, :a],
+            state.pos[:, self.hidden],
+            state.radius[:, self.hidden],
+        )
+
+    # ----- observations (simple_world_comm orderings, D17 masking) ---------------
+    def observe(self, state: WorldState) -> list[np.ndarray]:
+        a = self.n_agents
+        w = state.pos.shape[0]
+        ap, av = state.pos[:, :a], state.vel[:, :a]
+        in_area = self.in_area(state)
+        vis = visibility(in_area, self.config.hidden_rule)[..., None]
+        flags = np.where(in_area, 1.0, -1.0)
+        rel_lm = (state.pos[:, a:][:, None] - ap[:, :, None]).reshape(w, a, -1)
+        rel_ag = (ap[:, None] - ap[:, :, None]) * vis  # [W, me, other, 2]
+        seen_vel = av[:, None] * vis
+        d, t = self.det, self.tgt
+        det = np.concatenate(
+            [
+                av[:, d],
+                ap[:, d],
+                rel_lm[:, d],
+                rel_ag[:, d[:, None], self._others_det].reshape(w, len(d), -1),
+                seen_vel[:, d][:, :, t].reshape(w, len(d), -1),
+                flags[:, d],
+            ],
+            axis=-1,
+        ).astype(np.float32)
+        tgt = np.concatenate(
+            [
+                av[:, t],
+                ap[:, t],
+                rel_lm[:, t],
+                rel_ag[:, t[:, None], self._others_tgt].reshape(w, len(t), -1),
+                flags[:, t],
+                seen_vel[:, t[:, None], self._tgt_others].reshape(w, len(t), -1),
+            ],
+            axis=-1,
+        ).astype(np.float32)
+        return [det[:, i] for i in range(len(d))] + [tgt[:, i] for i in range(len(t))]
+
+
+def _outside_box(
+    rng: np.random.Generator, shape: tuple[int, int], half: float, box: float
+) -> np.ndarray:
+    """Uniform in the arena but outside the red box (D18), by vectorised rejection."""
+    p = rng.uniform(-half, half, shape + (2,))
+    bad = (np.abs(p) <= box).all(-1)
+    while bad.any():
+        p[bad] = rng.uniform(-half, half, (int(bad.sum()), 2))
+        bad = (np.abs(p) <= box).all(-1)
+    return p

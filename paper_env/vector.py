@@ -1,0 +1,176 @@
+"""A vector env: ``N`` worlds of one scene stepped together, arrays in and out (for training).
+
+All worlds run in lockstep (MPE episodes have a fixed length and never terminate), so
+``reset`` resets every world; call it after ``truncated`` comes back true.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .config import make_config
+from .core import WorldState, action_force, contact_forces, integrate
+from .scenarios import build_scenario
+
+
+class VectorEnv:
+    """``n_worlds`` copies of a scene.
+
+    Args:
+        scenario: ``prediction``, ``tracking``, ``simple_tag`` or ``simple_world_comm``.
+        n_worlds: number of worlds ``W`` stepped by one call.
+        config: a config object of that scenario, or a dict of overrides of its defaults.
+        seed: seeds the env's ``numpy.random.Generator`` (all resets and mutation draws).
+    """
+
+    def __init__(
+        self,
+        scenario: str = "prediction",
+        n_worlds: int = 1,
+        config: Any = None,
+        seed: int | None = None,
+    ) -> None:
+        if not isinstance(n_worlds, int) or isinstance(n_worlds, bool) or n_worlds < 1:
+            raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
+        if config is None or isinstance(config, dict):
+            config = make_config(scenario, config)
+        elif getattr(config, "scenario", None) != scenario:
+            raise ValueError(
+                f"config is for scenario {getattr(config, 'scenario', None)!r}, not {scenario!r}"
+            )
+        self.config = config
+        self.scene = build_scenario(config)
+        self.n_worlds = n_worlds
+        self.agent_names = list(self.scene.agent_names)
+        self.n_agents = len(self.agent_names)
+        self.obs_dims = list(self.scene.obs_dims)
+        self.action_dims = list(self.scene.action_dims)
+        self.continuous = bool(config.continuous_actions)
+        self.max_cycles = self.scene.max_cycles
+        self.rng = np.random.default_rng(seed)
+        self.state: WorldState | None = None
+
+    # ------------------------------------------------------------------------------
+    def seed(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int | None = None) -> list[np.ndarray]:
+        """New episodes in every world; returns one ``[W, obs_dim_i]`` float32 array per agent."""
+        if seed is not None:
+            self.seed(seed)
+        self.state = self.scene.reset(self.rng, self.n_worlds)
+        return self.scene.observe(self.state)
+
+    def set_state(self, state: WorldState) -> list[np.ndarray]:
+        """Inject a state (tests, parity with mpe2); returns the observations."""
+        self._check_state(state)
+        self.state = state
+        return self.scene.observe(state)
+
+    def step(self, actions: np.ndarray | list[np.ndarray]):
+        """Advance every world one step.
+
+        Args:
+            actions: continuous: ``[W, A, 5]`` in [0, 1] (or a list of ``[W, act_dim_i]``
+                when action sizes differ); discrete: integers ``[W, A]``.
+        Returns:
+            obs (list of ``[W, obs_dim_i]`` float32), rewards ``[W, A]`` float64,
+            terminated ``[W, A]`` bool (always false), truncated ``[W, A]`` bool, infos
+            (dict of arrays with a leading ``W`` axis).
+        Raises:
+            ValueError on actions of the wrong shape, dtype or range, or NaN/inf; the state
+            is unchanged then.
+        """
+        if self.state is None:
+            raise RuntimeError("call reset() before step()")
+        per_agent = self._validate(actions)
+        state = self.state
+        scene = self.scene
+        move = (
+            per_agent
+            if isinstance(per_agent, np.ndarray)
+            else np.stack([a[:, :5] for a in per_agent], axis=1)
+        )
+        force = action_force(move, state.accel, scene.config.physics.sign)
+        force += contact_forces(state.pos, state.radius, scene.bodies, scene.config.physics)
+        integrate(state, force, scene.bodies, scene.config.physics)
+        scene.confine(state)
+        if scene.dim_c:
+            scene.apply_comm(state, per_agent)
+        state.t += 1
+        rewards, infos = scene.evaluate(state, self.rng)
+        obs = scene.observe(state)
+        shape = (self.n_worlds, self.n_agents)
+        terminated = np.zeros(shape, dtype=bool)
+        truncated = np.full(shape, state.t >= self.max_cycles)
+        return obs, rewards, terminated, truncated, infos
+
+    # ------------------------------------------------------------------------------
+    def _validate(self, actions):
+        w, n = self.n_worlds, self.n_agents
+        if not self.continuous:
+            arr = np.asarray(actions)
+            if arr.shape != (w, n):
+                raise ValueError(f"discrete actions must have shape {(w, n)}, got {arr.shape}")
+            if not np.issubdtype(arr.dtype, np.integer):
+                raise ValueError(f"discrete actions must be integers, got dtype {arr.dtype}")
+            sizes = np.array([5 * (self.scene.dim_c if d > 5 else 1) for d in self.action_dims])
+            if (arr < 0).any() or (arr >= sizes).any():
+                raise ValueError(f"discrete actions must lie in [0, n) with n = {sizes.tolist()}")
+            return self._one_hot(arr)
+        if isinstance(actions, list | tuple):
+            if len(actions) != n:
+                raise ValueError(
+                    f"expected a list of {n} per-agent action arrays, got {len(actions)}"
+                )
+            out = [
+                self._check_box(a, (w, d), self.agent_names[i])
+                for i, (a, d) in enumerate(zip(actions, self.action_dims, strict=True))
+            ]
+            return out
+        if len(set(self.action_dims)) != 1:
+            raise ValueError(
+                f"this scene's action sizes differ ({self.action_dims}); pass a list of arrays"
+            )
+        return self._check_box(actions, (w, n, self.action_dims[0]), "actions")
+
+    @staticmethod
+    def _check_box(a, shape, name: str) -> np.ndarray:
+        arr = np.asarray(a)
+        if arr.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+        if not np.issubdtype(arr.dtype, np.floating):
+            raise ValueError(f"{name} must be floating point, got dtype {arr.dtype}")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{name} contains NaN or infinite values")
+        if arr.min() < 0.0 or arr.max() > 1.0:
+            raise ValueError(
+                f"{name} must lie in [0, 1] (Box(0, 1)), got range [{arr.min()}, {arr.max()}]"
+            )
+        return arr
+
+    def _one_hot(self, arr: np.ndarray):
+        eye = np.eye(5)
+        move = eye[arr % 5]
+        if not self.scene.dim_c:
+            return move
+        out = [move[:, i] for i in range(self.n_agents)]
+        for i, d in enumerate(self.action_dims):
+            if d > 5:
+                out[i] = np.concatenate([move[:, i], np.eye(self.scene.dim_c)[arr[:, i] // 5]], -1)
+        return out
+
+    def _check_state(self, state: WorldState) -> None:
+        e = self.scene.n_entities
+        expected = {
+            "pos": (self.n_worlds, e, 2),
+            "vel": (self.n_worlds, e, 2),
+            "radius": (self.n_worlds, e),
+            "accel": (self.n_worlds, self.n_agents),
+        }
+        for name, shape in expected.items():
+            got = getattr(state, name).shape
+            if got != shape:
+                raise ValueError(f"state.{name} must have shape {shape}, got {got}")

@@ -1,0 +1,148 @@
+"""Bad input is rejected with a message naming the problem, and the env state is unchanged."""
+
+import numpy as np
+import pytest
+
+from paper_env import VectorEnv, make_config, parallel_env
+
+
+def _snapshot(env):
+    s = env._vec.state if hasattr(env, "_vec") else env.state
+    return s.copy()
+
+
+def _assert_same(a, b):
+    for name in ("pos", "vel", "radius", "accel", "comm", "mutated"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert a.t == b.t
+
+
+def _good_actions(env):
+    return {a: np.full(5, 0.5, dtype=np.float32) for a in env.agents}
+
+
+BAD_DICT_ACTIONS = [
+    ({"detector_0": np.zeros(4, np.float32)}, "shape"),
+    ({"detector_0": np.zeros((1, 5), np.float32)}, "shape"),
+    ({"detector_0": np.array([0, 1, 0, 0, 0])}, "floating point"),
+    ({"detector_0": np.array(["a"] * 5)}, "floating point"),
+    ({"detector_0": np.array([np.nan, 0, 0, 0, 0], np.float32)}, "NaN or infinite"),
+    ({"detector_0": np.array([np.inf, 0, 0, 0, 0], np.float32)}, "NaN or infinite"),
+    ({"detector_0": np.array([1.5, 0, 0, 0, 0], np.float32)}, r"\[0, 1\]"),
+    ({"detector_0": np.array([-0.1, 0, 0, 0, 0], np.float32)}, r"\[0, 1\]"),
+    ({"spy_0": np.zeros(5, np.float32)}, "unknown agent name"),
+]
+
+
+@pytest.mark.parametrize(("patch", "message"), BAD_DICT_ACTIONS)
+def test_parallel_env_rejects_bad_actions_without_changing_state(patch, message):
+    env = parallel_env("prediction")
+    env.reset(seed=0)
+    env.step(_good_actions(env))
+    before = _snapshot(env)
+    actions = _good_actions(env)
+    actions.update(patch)
+    with pytest.raises(ValueError, match=message):
+        env.step(actions)
+    _assert_same(before, _snapshot(env))
+    env.step(_good_actions(env))  # still usable
+
+
+def test_missing_agent_and_non_dict_actions():
+    env = parallel_env("tracking")
+    env.reset(seed=0)
+    actions = _good_actions(env)
+    del actions["mutable_1"]
+    with pytest.raises(ValueError, match=r"missing actions for agent\(s\) \['mutable_1'\]"):
+        env.step(actions)
+    with pytest.raises(ValueError, match="must be a dict"):
+        env.step([np.zeros(5)] * 7)
+
+
+def test_discrete_actions_validated():
+    env = parallel_env("prediction", continuous_actions=False)
+    env.reset(seed=0)
+    before = _snapshot(env)
+    for bad, msg in [(5, r"lie in \[0, n\)"), (-1, r"lie in \[0, n\)"), (1.0, "integer scalar")]:
+        actions = {a: 0 for a in env.agents}
+        actions["detector_1"] = bad
+        with pytest.raises(ValueError, match=msg):
+            env.step(actions)
+    _assert_same(before, _snapshot(env))
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        (np.zeros((2, 8, 5)), r"shape \(3, 8, 5\)"),
+        (np.zeros((3, 8, 5), dtype=np.int64), "floating point"),
+        (np.full((3, 8, 5), np.nan), "NaN"),
+        (np.full((3, 8, 5), 2.0), r"\[0, 1\]"),
+    ],
+)
+def test_vector_env_rejects_bad_actions(actions, message):
+    env = VectorEnv("prediction", n_worlds=3, seed=0)
+    env.reset()
+    before = env.state.copy()
+    with pytest.raises(ValueError, match=message):
+        env.step(actions)
+    _assert_same(before, env.state)
+
+
+def test_world_comm_needs_per_agent_list():
+    env = VectorEnv("simple_world_comm", seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match="pass a list"):
+        env.step(np.zeros((1, 6, 5)))
+    with pytest.raises(ValueError, match=r"leadadversary_0 must have shape \(1, 9\)"):
+        env.step([np.zeros((1, 5))] * 6)
+
+
+def test_step_before_reset():
+    with pytest.raises(RuntimeError, match="reset"):
+        VectorEnv("prediction").step(np.zeros((1, 8, 5)))
+
+
+@pytest.mark.parametrize(
+    ("scenario", "overrides", "message"),
+    [
+        ("prediction", {"max_cycle": 25}, r"unknown PredictionConfig field\(s\) \['max_cycle'\]"),
+        ("prediction", {"arena": "torus"}, r"arena must be one of \('walls', 'open'\)"),
+        ("prediction", {"hidden_rule": "x"}, "hidden_rule must be one of"),
+        ("prediction", {"collision_credit": "team"}, "collision_credit must be one of"),
+        ("prediction", {"accel": -1.0}, "accel must be a finite number > 0"),
+        ("prediction", {"accel": float("nan")}, "accel must be a finite number"),
+        ("prediction", {"accel_range": (4.5, 3.5)}, "accel_range must satisfy"),
+        ("prediction", {"red_box": 1.5}, "red_box"),
+        ("prediction", {"n_detectors": 0}, "n_detectors must be an integer >= 1"),
+        ("prediction", {"max_cycles": 2.5}, "max_cycles must be an integer"),
+        ("prediction", {"physics": {"integrator": "rk4"}}, "physics.integrator must be one of"),
+        ("prediction", {"physics": {"dt": 0}}, "physics.dt"),
+        ("tracking", {"mutation": {"mode": "sometimes"}}, "mutation.mode must be one of"),
+        ("tracking", {"mutation": {"growth": 0.5}}, "mutation.growth must be >= 1"),
+        ("tracking", {"mutation": {"grow": 2}}, r"unknown MutationConfig field\(s\) \['grow'\]"),
+        ("simple_tag", {"num_good": 0}, "num_good"),
+    ],
+)
+def test_bad_config_is_rejected(scenario, overrides, message):
+    with pytest.raises(ValueError, match=message):
+        make_config(scenario, overrides)
+    with pytest.raises(ValueError, match=message):
+        parallel_env(scenario, **overrides)
+
+
+def test_unknown_scenario_and_render_mode():
+    with pytest.raises(ValueError, match=r"scenario must be one of \('prediction'"):
+        parallel_env("simple_spread")
+    with pytest.raises(ValueError, match="render_mode"):
+        parallel_env("prediction", render_mode="human")
+    with pytest.raises(ValueError, match="n_worlds"):
+        VectorEnv("prediction", n_worlds=0)
+    with pytest.raises(ValueError, match="unknown agent name"):
+        parallel_env("prediction").action_space("nobody")
+
+
+def test_config_round_trip():
+    cfg = make_config("tracking", {"mutation": {"growth": 3.0}, "accel_range": [3.5, 4.5]})
+    assert cfg.mutation.growth == 3.0 and cfg.accel_range == (3.5, 4.5)
+    assert type(cfg).from_dict(cfg.to_dict()) == cfg
