@@ -47,12 +47,13 @@ class WorldState:
 class Bodies:
     """Static per-entity properties of a scene.
 
-    n_agents: ``A`` (the first ``A`` entities, all movable); colliders: indices of
-    entities that exert contact forces; max_speed: ``[A]`` (``inf`` = none).
+    n_agents: ``A`` (the first ``A`` entities, all movable); n_colliders: the first
+    ``C >= A`` entities exert contact forces (agents, then obstacles; MPE's scenes list
+    non-colliding landmarks last); max_speed: ``[A]``.
     """
 
     n_agents: int
-    colliders: np.ndarray
+    n_colliders: int
     max_speed: np.ndarray
     mass: np.ndarray
 
@@ -77,20 +78,17 @@ def contact_forces(
     MPE's penetration ``k * logaddexp(0, -(d - (r_a + r_b)) / k)`` acts even between
     discs that do not touch. At d = 0 openai divides by zero; here the direction is 0.
     """
-    c = bodies.colliders
-    p = pos[:, c]
-    delta = p[:, :, None, :] - p[:, None, :, :]
-    dist = np.sqrt(np.einsum("wabk,wabk->wab", delta, delta))
-    r = radius[:, c]
+    c = bodies.n_colliders
+    p = pos[:, :c]
+    r = radius[:, :c]
+    delta = p[:, : bodies.n_agents, None] - p[:, None]  # [W, A, C, 2]: agents vs colliders
+    dist = np.hypot(delta[..., 0], delta[..., 1])
     k = physics.contact_margin
-    pen = np.logaddexp(0.0, -(dist - (r[:, :, None] + r[:, None, :])) / k) * k
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(dist > 0, physics.contact_force * pen / dist, 0.0)
-    force = np.einsum("wab,wabk->wak", scale, delta)
-    out = np.zeros(pos.shape[:1] + (bodies.n_agents, 2))
-    agent_rows = c < bodies.n_agents
-    out[:, c[agent_rows]] = force[:, agent_rows]
-    return out
+    pen = np.logaddexp(0.0, (r[:, : bodies.n_agents, None] + r[:, None] - dist) / k)
+    scale = np.divide(
+        pen * (k * physics.contact_force), dist, out=np.zeros_like(dist), where=dist > 0
+    )
+    return np.einsum("wac,wack->wak", scale, delta)
 
 
 def integrate(state: WorldState, force: np.ndarray, bodies: Bodies, physics: PhysicsConfig) -> None:
@@ -112,21 +110,21 @@ def integrate(state: WorldState, force: np.ndarray, bodies: Bodies, physics: Phy
         pos += vel * physics.dt
 
 
-def clamp_to_box(state: WorldState, rows: np.ndarray, half: float) -> None:
+def clamp_to_box(state: WorldState, rows: slice, half: float) -> None:
     """Hard wall: clamp agents ``rows`` to [-half, half]^2 and zero the outward velocity."""
-    if rows.size == 0:
+    p = state.pos[:, rows]  # views: writing them writes the state
+    if np.abs(p).max(initial=0.0) <= half:
         return
-    p = state.pos[:, rows]
     v = state.vel[:, rows]
-    hi = p > half
-    lo = p < -half
-    if not (hi.any() or lo.any()):
-        return
+    v[(p > half) & (v > 0)] = 0.0
+    v[(p < -half) & (v < 0)] = 0.0
     np.clip(p, -half, half, out=p)
-    v[hi & (v > 0)] = 0.0
-    v[lo & (v < 0)] = 0.0
-    state.pos[:, rows] = p
-    state.vel[:, rows] = v
+
+
+def pair_distances(pos_a: np.ndarray, pos_b: np.ndarray) -> np.ndarray:
+    """Euclidean distances ``[W, n, m]`` between point sets ``[W, n, 2]`` and ``[W, m, 2]``."""
+    delta = pos_a[:, :, None, :] - pos_b[:, None, :, :]
+    return np.hypot(delta[..., 0], delta[..., 1])
 
 
 def overlaps(pos_a: np.ndarray, r_a: np.ndarray, pos_b: np.ndarray, r_b: np.ndarray) -> np.ndarray:
@@ -134,12 +132,4 @@ def overlaps(pos_a: np.ndarray, r_a: np.ndarray, pos_b: np.ndarray, r_b: np.ndar
 
     pos_a ``[W, n, 2]``, r_a ``[W, n]``, pos_b ``[W, m, 2]``, r_b ``[W, m]`` -> ``[W, n, m]``.
     """
-    delta = pos_a[:, :, None, :] - pos_b[:, None, :, :]
-    dist = np.sqrt(np.einsum("wnmk,wnmk->wnm", delta, delta))
-    return dist < r_a[:, :, None] + r_b[:, None, :]
-
-
-def pair_distances(pos_a: np.ndarray, pos_b: np.ndarray) -> np.ndarray:
-    """Euclidean distances ``[W, n, m]`` between two sets of points."""
-    delta = pos_a[:, :, None, :] - pos_b[:, None, :, :]
-    return np.sqrt(np.einsum("wnmk,wnmk->wnm", delta, delta))
+    return pair_distances(pos_a, pos_b) < r_a[:, :, None] + r_b[:, None, :]

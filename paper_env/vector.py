@@ -101,7 +101,7 @@ class VectorEnv:
             scene.apply_comm(state, per_agent)
         state.t += 1
         rewards, infos = scene.evaluate(state, self.rng)
-        obs = scene.observe(state)
+        obs = scene.observe(state, infos.get("in_area"))
         shape = (self.n_worlds, self.n_agents)
         terminated = np.zeros(shape, dtype=bool)
         truncated = np.full(shape, state.t >= self.max_cycles)
@@ -141,14 +141,13 @@ class VectorEnv:
         arr = np.asarray(a)
         if arr.shape != shape:
             raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
-        if not np.issubdtype(arr.dtype, np.floating):
+        if arr.dtype.kind != "f":
             raise ValueError(f"{name} must be floating point, got dtype {arr.dtype}")
-        if not np.isfinite(arr).all():
-            raise ValueError(f"{name} contains NaN or infinite values")
-        if arr.min() < 0.0 or arr.max() > 1.0:
-            raise ValueError(
-                f"{name} must lie in [0, 1] (Box(0, 1)), got range [{arr.min()}, {arr.max()}]"
-            )
+        lo, hi = arr.min(), arr.max()
+        if not (lo >= 0.0 and hi <= 1.0):  # also false for NaN
+            if not np.isfinite(arr).all():
+                raise ValueError(f"{name} contains NaN or infinite values")
+            raise ValueError(f"{name} must lie in [0, 1] (Box(0, 1)), got range [{lo}, {hi}]")
         return arr
 
     def _one_hot(self, arr: np.ndarray):

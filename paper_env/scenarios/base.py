@@ -71,8 +71,9 @@ class Scenario:
         """Rewards ``[W, A]`` and info arrays of the step just taken (may mutate sizes)."""
         raise NotImplementedError
 
-    def observe(self, state: WorldState) -> list[np.ndarray]:
-        """One float32 array ``[W, obs_dim_i]`` per agent."""
+    def observe(self, state: WorldState, in_area: np.ndarray | None = None) -> list[np.ndarray]:
+        """One float32 array ``[W, obs_dim_i]`` per agent; ``in_area`` ``[W, A, H]`` may be
+        passed when ``evaluate`` already computed it for this state."""
         raise NotImplementedError
 
 
@@ -88,11 +89,12 @@ def visibility(in_area: np.ndarray, rule: str) -> np.ndarray:
     symmetric (simple_world_comm forests): visible iff both share an area or neither is
     in any; outside_only: visible iff both share an area or b is in none.
     """
-    share = np.einsum("wah,wbh->wab", in_area.astype(np.int8), in_area.astype(np.int8)) > 0
-    outside = ~in_area.any(-1)
+    # each agent's areas as a bit mask: sharing an area is a non-zero AND
+    code = in_area @ (1 << np.arange(in_area.shape[-1], dtype=np.int64))
+    a, b = code[:, :, None], code[:, None, :]
     if rule == "symmetric":
-        return share | (outside[:, :, None] & outside[:, None, :])
-    return share | outside[:, None, :]
+        return ((a & b) != 0) | ((a | b) == 0)
+    return ((a & b) != 0) | (b == 0)
 
 
 def boundary_penalty(pos: np.ndarray) -> np.ndarray:

@@ -55,7 +55,7 @@ class SimpleTag(_Chase):
             f"agent_{i}" for i in range(c.num_good)
         ]
         self.base_radius = np.concatenate([self.agent_radius, [0.2] * c.num_obstacles])
-        self.bodies = Bodies(a, np.arange(a + c.num_obstacles), self.max_speed, np.ones(a))
+        self.bodies = Bodies(a, a + c.num_obstacles, self.max_speed, np.ones(a))
         self.styles = [
             EntityStyle(n, "agent", RED if i < c.num_adversaries else GREEN)
             for i, n in enumerate(self.agent_names)
@@ -79,7 +79,7 @@ class SimpleTag(_Chase):
         hits = np.concatenate([touch.sum(1), touch.sum(2)], axis=1)
         return rew, {"collisions": hits}
 
-    def observe(self, state):
+    def observe(self, state, in_area=None):
         a = self.n_agents
         w = state.pos.shape[0]
         ap, av = state.pos[:, :a], state.vel[:, :a]
@@ -119,7 +119,7 @@ class WorldComm(_Chase):
         self.base_radius = np.concatenate(
             [self.agent_radius, [0.2] * n_ob, [0.03] * n_fd, [0.3] * n_fr]
         )
-        self.bodies = Bodies(a, np.arange(a + n_ob), self.max_speed, np.ones(a))
+        self.bodies = Bodies(a, a + n_ob, self.max_speed, np.ones(a))
         self.styles = [
             EntityStyle(n, "agent", RED if i < c.num_adversaries else GREEN)
             for i, n in enumerate(self.agent_names)
@@ -163,11 +163,12 @@ class WorldComm(_Chase):
         hits = np.concatenate([touch.sum(1), touch.sum(2)], axis=1)
         return rew, {"collisions": hits, "in_area": self.in_area(state)}
 
-    def observe(self, state):
+    def observe(self, state, in_area=None):
         a = self.n_agents
         w = state.pos.shape[0]
         ap, av = state.pos[:, :a], state.vel[:, :a]
-        in_area = self.in_area(state)
+        if in_area is None:
+            in_area = self.in_area(state)
         vis = visibility(in_area, "symmetric")
         vis[:, 0] = True  # the leader sees everyone
         vis = vis[..., None]

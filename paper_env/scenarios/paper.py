@@ -54,7 +54,7 @@ class PaperScene(Scenario):
             [c.detector_max_speed] * self.n_det + [c.interferer_max_speed] * self.n_tgt
         )
         # hidden areas have collide = False: they exert no contact force
-        self.bodies = Bodies(a, np.arange(a + n_obs), max_speed, np.ones(a))
+        self.bodies = Bodies(a, a + n_obs, max_speed, np.ones(a))
         self.styles = (
             [EntityStyle(n, "agent", BLUE) for n in self.agent_names[: self.n_det]]
             + [
@@ -71,7 +71,7 @@ class PaperScene(Scenario):
         self.max_cycles = c.max_cycles
         self.arena_half = c.half_extent if c.arena == "walls" else None
         self.red_box = c.red_box
-        self.red_rows = self.tgt  # red and purple agents share the box rule (D18)
+        self.red_rows = slice(self.n_det, a)  # red and purple agents share the box rule (D18)
         self._others_det = others_index(self.det, a)
         self._others_tgt = others_index(self.tgt, a)
         self._tgt_others = others_index(np.arange(self.n_tgt), self.n_tgt) + self.n_det
@@ -80,6 +80,10 @@ class PaperScene(Scenario):
         tgt_dim = 4 + 2 * n_lm + 2 * (a - 1) + n_hid + 2 * (self.n_tgt - 1)
         self.obs_dims = [det_dim] * self.n_det + [tgt_dim] * self.n_tgt
         self.action_dims = [5] * a
+        self._cols = self._observation_columns()
+        self._d, self._t = slice(0, self.n_det), slice(self.n_det, a)
+        self._h = slice(a + n_obs, a + n_obs + n_hid)
+        self._rows = np.arange(a)[:, None]
         self.accel = np.array(
             [c.accel_detector or c.accel] * self.n_det
             + [c.accel_interference or c.accel] * self.n_tgt
@@ -107,7 +111,7 @@ class PaperScene(Scenario):
     # ----- walls and the red box (D7, D18) -------------------------------------
     def confine(self, state: WorldState) -> None:
         if self.arena_half is not None:
-            clamp_to_box(state, np.arange(self.n_agents), self.arena_half)
+            clamp_to_box(state, slice(0, self.n_agents), self.arena_half)
         if self.red_box is not None:
             clamp_to_box(state, self.red_rows, self.red_box)
 
@@ -116,32 +120,28 @@ class PaperScene(Scenario):
         self, state: WorldState, rng: np.random.Generator
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         c = self.config
-        pd, pt = state.pos[:, self.det], state.pos[:, self.tgt]
-        dist = pair_distances(pd, pt)  # [W, D, T]
-        touch = overlaps(pd, state.radius[:, self.det], pt, state.radius[:, self.tgt])
+        d, t = self._d, self._t
+        r = state.radius
+        dist = pair_distances(state.pos[:, d], state.pos[:, t])  # [W, D, T]
+        touch = dist < r[:, d, None] + r[:, None, t]  # MPE's strict is_collision
         det_hits = touch.sum(2)
         tgt_hits = touch.sum(1)
-        if c.collision_credit == "shared":
-            det_bonus = np.broadcast_to(touch.sum((1, 2))[:, None], det_hits.shape)
-        else:
-            det_bonus = det_hits
-        rew = np.empty((state.pos.shape[0], self.n_agents))
-        rew[:, self.det] = -0.1 * dist.sum(2) + c.collision_bonus * det_bonus  # Eq. 11 + D16
-        rew[:, self.tgt] = 0.9 * dist.sum(1) - c.collision_bonus * tgt_hits  # Eq. 12 + D16
+        det_bonus = touch.sum((1, 2))[:, None] if c.collision_credit == "shared" else det_hits
+        det_rew = -0.1 * dist.sum(2) + c.collision_bonus * det_bonus  # Eq. 11 + D16
+        tgt_rew = 0.9 * dist.sum(1) - c.collision_bonus * tgt_hits  # Eq. 12 + D16
         if c.arena == "open":
-            rew[:, self.tgt] -= boundary_penalty(pt)
-        collisions = np.concatenate([det_hits, tgt_hits], axis=1)
-        # D19: growth happens after this step's collision test and rewards
-        if self.n_mut and c.mutation.enabled:
-            self._mutate(state, tgt_hits[:, self.n_red :] > 0, rng)
-        infos = {
-            "collisions": collisions,
-            "in_area": self.in_area(state),
-            "radius": state.radius[:, : self.n_agents].copy(),
-            "mutated": state.mutated[:, : self.n_agents].copy(),
-        }
+            tgt_rew -= boundary_penalty(state.pos[:, t])
+        rew = np.concatenate([det_rew, tgt_rew], axis=1)
+        infos = {"collisions": np.concatenate([det_hits, tgt_hits], axis=1)}
+        if self.n_mut:
+            # D19: growth happens after this step's collision test and rewards
+            if c.mutation.enabled:
+                self._mutate(state, tgt_hits[:, self.n_red :] > 0, rng)
+            infos["radius"] = r[:, : self.n_agents].copy()
+            infos["mutated"] = state.mutated.copy()
+        infos["in_area"] = self.in_area(state)
         if self.red_box is not None:
-            infos["in_red_box"] = (np.abs(pd) <= self.red_box).all(-1)
+            infos["in_red_box"] = np.abs(state.pos[:, d]).max(-1) <= self.red_box
         return rew, infos
 
     def _mutate(self, state: WorldState, hit: np.ndarray, rng: np.random.Generator) -> None:
@@ -164,48 +164,54 @@ class PaperScene(Scenario):
     def in_area(self, state: WorldState) -> np.ndarray:
         """``[W, A, H]``: does agent a's disc overlap hidden area h."""
         a = self.n_agents
-        return overlaps(
-            state.pos[:, :a],
-            state.radius[:, :a],
-            state.pos[:, self.hidden],
-            state.radius[:, self.hidden],
-        )
+        h = self._h
+        return overlaps(state.pos[:, :a], state.radius[:, :a], state.pos[:, h], state.radius[:, h])
 
     # ----- observations (simple_world_comm orderings, D17 masking) ---------------
-    def observe(self, state: WorldState) -> list[np.ndarray]:
+    def _observation_columns(self) -> np.ndarray:
+        """Per agent, the columns of the feature bank that make up its observation, padded to
+        the longest layout: ``[A, max_obs_dim]``. Bank row of agent i: own vel (2), own pos
+        (2), landmarks (2L), every agent's masked relative position (2A), every agent's
+        masked velocity (2A), in-area flags (H)."""
+        a, n_lm, n_hid = self.n_agents, self.n_entities - self.n_agents, len(self.hidden)
+        lm, ag, sv = 4, 4 + 2 * n_lm, 4 + 2 * n_lm + 2 * a
+        fl = sv + 2 * a
+        head = list(range(4 + 2 * n_lm))
+        flags = list(range(fl, fl + n_hid))
+
+        def pairs(base, idx):
+            return [base + 2 * j + k for j in idx for k in (0, 1)]
+
+        rows = []
+        for others in self._others_det:
+            rows.append(head + pairs(ag, others) + pairs(sv, self.tgt) + flags)
+        for i, others in enumerate(self._others_tgt):
+            rows.append(head + pairs(ag, others) + flags + pairs(sv, self._tgt_others[i]))
+        width = max(len(r) for r in rows)
+        assert lm == 4 and [len(r) for r in rows] == self.obs_dims
+        return np.array([r + [0] * (width - len(r)) for r in rows])
+
+    def observe(self, state: WorldState, in_area: np.ndarray | None = None) -> list[np.ndarray]:
         a = self.n_agents
         w = state.pos.shape[0]
         ap, av = state.pos[:, :a], state.vel[:, :a]
-        in_area = self.in_area(state)
+        if in_area is None:
+            in_area = self.in_area(state)
         vis = visibility(in_area, self.config.hidden_rule)[..., None]
-        flags = np.where(in_area, 1.0, -1.0)
-        rel_lm = (state.pos[:, a:][:, None] - ap[:, :, None]).reshape(w, a, -1)
-        rel_ag = (ap[:, None] - ap[:, :, None]) * vis  # [W, me, other, 2]
-        seen_vel = av[:, None] * vis
-        d, t = self.det, self.tgt
-        det = np.concatenate(
+        bank = np.concatenate(
             [
-                av[:, d],
-                ap[:, d],
-                rel_lm[:, d],
-                rel_ag[:, d[:, None], self._others_det].reshape(w, len(d), -1),
-                seen_vel[:, d][:, :, t].reshape(w, len(d), -1),
-                flags[:, d],
+                av,
+                ap,
+                (state.pos[:, a:][:, None] - ap[:, :, None]).reshape(w, a, -1),
+                ((ap[:, None] - ap[:, :, None]) * vis).reshape(w, a, -1),  # [W, me, other*2]
+                (av[:, None] * vis).reshape(w, a, -1),
+                np.where(in_area, 1.0, -1.0),
             ],
             axis=-1,
-        ).astype(np.float32)
-        tgt = np.concatenate(
-            [
-                av[:, t],
-                ap[:, t],
-                rel_lm[:, t],
-                rel_ag[:, t[:, None], self._others_tgt].reshape(w, len(t), -1),
-                flags[:, t],
-                seen_vel[:, t[:, None], self._tgt_others].reshape(w, len(t), -1),
-            ],
-            axis=-1,
-        ).astype(np.float32)
-        return [det[:, i] for i in range(len(d))] + [tgt[:, i] for i in range(len(t))]
+            dtype=np.float32,
+        )
+        obs = bank[:, self._rows, self._cols]
+        return [obs[:, i, :d] for i, d in enumerate(self.obs_dims)]
 
 
 def _outside_box(
