@@ -1,0 +1,196 @@
+"""Figures 5, 6, 9 and 10 redrawn from our runs (seaborn style, matplotlib's Agg canvas;
+no pyplot, so no global backend or figure state). Figures only draw what ``metrics`` and
+``stats`` return; the bars' intervals are the very ones of ``tables`` (same seeded rngs).
+
+- Fig. 5 / Fig. 9: window-mean reward curves (D21), panels (a) overall, (b) detection,
+  (c) interference; one line per method (mean across seeds) with its 95% bootstrap band.
+- Fig. 6 / Fig. 10: (a) stable training times (D22), (b) stable reward values (D23);
+  bars = across-seed means with 95% bootstrap intervals, dots = seeds, black diamonds =
+  the paper's Table 4/5 values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import seaborn as sns
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from . import metrics, stats
+from .paper_numbers import PAPER_DIR, paper_table
+from .runlog import RunLog
+from .tables import METHOD_LABEL, METHODS, seed_metrics
+
+FIGURE_NAMES = {
+    ("prediction", "curves"): "fig5_prediction_curves",
+    ("prediction", "bars"): "fig6_prediction_bars",
+    ("tracking", "curves"): "fig9_tracking_curves",
+    ("tracking", "bars"): "fig10_tracking_bars",
+}
+PAPER_FIGURE = {"prediction": (5, 6), "tracking": (9, 10)}
+PANEL_TITLE = {"overall": "Overall", "detection": "Detection", "interference": "Interference"}
+COLORS = dict(zip(METHODS, sns.color_palette("colorblind", 2), strict=True))
+
+
+def _save(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    png, pdf = out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"
+    fig.savefig(png, dpi=150, metadata={"Software": None})
+    fig.savefig(pdf, metadata={"CreationDate": None, "Producer": None, "Creator": None})
+    return [png, pdf]
+
+
+def _method_curves(
+    runs: Sequence[RunLog], experiment: str, method: str
+) -> tuple[dict[str, np.ndarray], int] | None:
+    """``{curve: [seeds, windows]}`` (cut to the shortest run) and the window, or None."""
+    chosen = sorted(
+        (r for r in runs if r.experiment == experiment and r.method == method),
+        key=lambda r: r.seed,
+    )
+    if not chosen:
+        return None
+    window = min(metrics.run_window(r) for r in chosen)
+    per_run = [
+        {k: metrics.window_means(v, window) for k, v in metrics.team_curves(r).items()}
+        for r in chosen
+    ]
+    n = min(m["overall"].size for m in per_run)
+    return {c: np.stack([m[c][:n] for m in per_run]) for c in metrics.CURVES}, window
+
+
+def fig_curves(
+    runs: Sequence[RunLog],
+    experiment: str,
+    out_dir: Path,
+    paper_dir: Path = PAPER_DIR,
+    rng_seed: int = 0,
+) -> list[Path]:
+    """Fig. 5 (``prediction``) or Fig. 9 (``tracking``); returns the PNG and PDF paths
+    (none if the experiment has no runs). Dotted lines: the paper's stable rewards."""
+    data = {m: _method_curves(runs, experiment, m) for m in METHODS}
+    if all(v is None for v in data.values()):
+        return []
+    paper = paper_table("table4", paper_dir)
+    with sns.axes_style("whitegrid"):
+        fig = Figure(figsize=(13, 3.8), layout="constrained")
+        axes = fig.subplots(1, 3)
+        for ax, curve, letter in zip(axes, metrics.CURVES, "abc", strict=True):
+            for method in METHODS:
+                if data[method] is None:
+                    continue
+                curves, window = data[method]
+                rng = stats.rng_for(rng_seed, "curve", experiment, curve, method)
+                mean, lo, hi = stats.curve_band(curves[curve], rng)
+                x = metrics.window_ends(mean.size, window)
+                label = f"{METHOD_LABEL[method]} (n={curves[curve].shape[0]})"
+                ax.plot(x, mean, color=COLORS[method], label=label, lw=1.6)
+                ax.fill_between(x, lo, hi, color=COLORS[method], alpha=0.25, lw=0)
+                p = paper[(experiment, curve)]
+                ax.axhline(
+                    getattr(p, method),
+                    color=COLORS[method],
+                    ls=":",
+                    lw=1.2,
+                    label=f"paper {METHOD_LABEL[method]} stable value",
+                )
+            ax.set_title(f"({letter}) {PANEL_TITLE[curve]}")
+            ax.set_xlabel("episodes")
+            ax.set_ylabel("reward (window mean)")
+        axes[0].legend(fontsize=7, loc="lower right")
+        fig.suptitle(
+            f"Fig. {PAPER_FIGURE[experiment][0]} redrawn: {experiment} experiment reward "
+            "curves, mean across seeds with 95% bootstrap band"
+        )
+    return _save(fig, out_dir, FIGURE_NAMES[(experiment, "curves")])
+
+
+def fig_bars(
+    runs: Sequence[RunLog] | pd.DataFrame,
+    experiment: str,
+    out_dir: Path,
+    paper_dir: Path = PAPER_DIR,
+    rng_seed: int = 0,
+) -> list[Path]:
+    """Fig. 6 (``prediction``) or Fig. 10 (``tracking``): (a) stable training times,
+    (b) stable reward values per curve and method; returns the PNG and PDF paths (none
+    without runs). ``runs`` may be RunLogs or a ``tables.seed_metrics`` frame."""
+    sm = runs if isinstance(runs, pd.DataFrame) else seed_metrics(runs)
+    sm = sm[sm["experiment"] == experiment]
+    if sm.empty:
+        return []
+    panels = [
+        ("table5", "stable_time", "(a) stable training times", "episodes"),
+        ("table4", "stable_reward", "(b) stable reward values", "reward"),
+    ]
+    width = 0.38
+    with sns.axes_style("whitegrid"):
+        fig = Figure(figsize=(11, 4), layout="constrained")
+        axes = fig.subplots(1, 2)
+        for ax, (name, col, title, unit) in zip(axes, panels, strict=True):
+            paper = paper_table(name, paper_dir)
+            for i, method in enumerate(METHODS):
+                offset = (i - 0.5) * width
+                for j, curve in enumerate(metrics.CURVES):
+                    sel = (sm["method"] == method) & (sm["curve"] == curve)
+                    x = sm.loc[sel, col].to_numpy(dtype=np.float64)
+                    rng = stats.rng_for(rng_seed, name, experiment, curve, method)
+                    s = stats.summarize(x, rng)
+                    pos = j + offset
+                    if s["n"]:
+                        err = [[s["mean"] - s["mean_lo"]], [s["mean_hi"] - s["mean"]]]
+                        ax.bar(
+                            pos,
+                            s["mean"],
+                            width,
+                            color=COLORS[method],
+                            alpha=0.85,
+                            yerr=err,
+                            capsize=4,
+                            ecolor="black",
+                            label=f"{METHOD_LABEL[method]} (ours, n={s['n']})" if j == 0 else None,
+                        )
+                        jitter = np.linspace(-0.25, 0.25, x.size) * width
+                        ax.scatter(pos + jitter, x, s=6, color="0.25", zorder=3)
+                    p = getattr(paper[(experiment, curve)], method)
+                    ax.scatter(
+                        pos,
+                        p,
+                        marker="D",
+                        s=30,
+                        color="black",
+                        zorder=4,
+                        label="paper" if (i, j) == (0, 0) else None,
+                    )
+            ax.set_xticks(range(len(metrics.CURVES)), [PANEL_TITLE[c] for c in metrics.CURVES])
+            ax.set_title(title)
+            ax.set_ylabel(unit)
+            ax.axhline(0, color="0.3", lw=0.8)
+            ax.legend(fontsize=7)
+        fig.suptitle(
+            f"Fig. {PAPER_FIGURE[experiment][1]} redrawn: {experiment} experiment, means "
+            "across seeds with 95% bootstrap intervals; dots are seeds"
+        )
+    return _save(fig, out_dir, FIGURE_NAMES[(experiment, "bars")])
+
+
+def write_figures(
+    runs: Sequence[RunLog], out_dir: Path, paper_dir: Path = PAPER_DIR, rng_seed: int = 0
+) -> dict[str, list[Path]]:
+    """Every figure that the runs allow, keyed by file stem (empty list: no runs)."""
+    sm = seed_metrics(runs)
+    out = {}
+    for experiment in PAPER_FIGURE:
+        out[FIGURE_NAMES[(experiment, "curves")]] = fig_curves(
+            runs, experiment, out_dir, paper_dir, rng_seed
+        )
+        out[FIGURE_NAMES[(experiment, "bars")]] = fig_bars(
+            sm, experiment, out_dir, paper_dir, rng_seed
+        )
+    return out

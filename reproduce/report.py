@@ -1,0 +1,296 @@
+"""``results/README.md``: every claim of the paper next to our number and its verdict, with
+links to every table and figure; and ``make_all``, the one entry point that turns finished
+runs into figures, tables and that README (``reproduce figures`` / ``tables`` /
+``compare``). Nothing here prints a date, so the same runs give the same files."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from . import metrics
+from .figures import FIGURE_NAMES, write_figures
+from .paper_numbers import PAPER_DIR, paper_claims
+from .runlog import RunLog, atomic_write_bytes, finished_runs, read_json
+from .tables import METHOD_LABEL, METHODS, TABLE_FILES, compute_tables, write_tables
+
+PAPER_EPISODES = 25_000
+"""D5: Table 3's 'maximum training times'."""
+HEADLINE = (
+    # claim id, table, experiment, curve
+    ("prediction_ability_23_52", "table5", "prediction", "overall"),
+    ("evolution_efficiency_16_89", "table4", "prediction", "overall"),
+    ("tracking_convergence_11_76", "table5", "tracking", "overall"),
+    ("tracking_ability_25_85", "table4", "tracking", "overall"),
+)
+FIGURE_CLAIMS = (
+    ("fig5_curves", FIGURE_NAMES[("prediction", "curves")], "prediction"),
+    ("fig6_bars", FIGURE_NAMES[("prediction", "bars")], "prediction"),
+    ("fig9_curves", FIGURE_NAMES[("tracking", "curves")], "tracking"),
+    ("fig10_bars", FIGURE_NAMES[("tracking", "bars")], "tracking"),
+)
+
+
+def _run_info(run: RunLog) -> dict[str, Any]:
+    info: dict[str, Any] = {"episodes": int(run.returns.shape[0]), "quick": False}
+    info["window"] = metrics.run_window(run)
+    if run.folder is not None:
+        folder = Path(run.folder)
+        cfg = read_json(folder / "config.json") if (folder / "config.json").exists() else {}
+        man = read_json(folder / "manifest.json") if (folder / "manifest.json").exists() else {}
+        command = json.dumps(man.get("command", ""))
+        info["quick"] = bool(cfg.get("quick")) or "--quick" in command
+    return info
+
+
+def _provenance(runs: Sequence[RunLog]) -> tuple[str, bool, bool]:
+    """Markdown table of seeds/episodes/window per (experiment, method); quick?; short?"""
+    rows, quick, short = [], False, False
+    for experiment in ("prediction", "tracking"):
+        for method in METHODS:
+            chosen = [r for r in runs if r.experiment == experiment and r.method == method]
+            if not chosen:
+                rows.append(f"| {experiment} | {METHOD_LABEL[method]} | 0 | missing | | |")
+                continue
+            infos = [_run_info(r) for r in chosen]
+            eps = sorted({i["episodes"] for i in infos})
+            wins = sorted({i["window"] for i in infos})
+            seeds = ", ".join(str(s) for s in sorted(r.seed for r in chosen))
+            quick |= any(i["quick"] for i in infos)
+            short |= min(eps) < PAPER_EPISODES
+            rows.append(
+                f"| {experiment} | {METHOD_LABEL[method]} | {len(chosen)} ({seeds}) | "
+                f"{'/'.join(f'{e:,}' for e in eps)} | {'/'.join(str(w) for w in wins)} | "
+                f"{'yes' if any(i['quick'] for i in infos) else 'no'} |"
+            )
+    head = "| experiment | method | seeds | episodes per run | window | --quick |\n"
+    head += "|---|---|---|---|---|---|\n"
+    return head + "\n".join(rows) + "\n", quick, short
+
+
+def _num(x: Any, digits: int = 2) -> str:
+    return "NA" if x is None or not math.isfinite(float(x)) else f"{float(x):.{digits}f}"
+
+
+def _row(df: pd.DataFrame, experiment: str, curve: str) -> pd.Series:
+    return df[(df["experiment"] == experiment) & (df["curve"] == curve)].iloc[0]
+
+
+def _pct_cell(r: pd.Series) -> str:
+    if not math.isfinite(float(r["our_pct"])):
+        return "NA"
+    return f"{_num(r['our_pct'])}% [{_num(r['our_pct_lo'])}, {_num(r['our_pct_hi'])}]"
+
+
+def _prediction_claims(pr: pd.DataFrame, claims: dict) -> list[str]:
+    sel = pr[(pr["method"] == "mptnce") & (pr["definition"] == "random_detector_in_box")]
+    present = sel[sel["seeds"] > 0]
+    big = present.iloc[0] if len(present) else sel.iloc[0]
+    small = sel[sel["scenes"] == 100].iloc[0]
+
+    def cell(r: pd.Series) -> str:
+        if not r["seeds"]:
+            return f"missing ({int(r['scenes'])} scenes)"
+        return (
+            f"{_num(r['pooled_rate'], 3)} [{_num(r['interval_lo'], 3)}, "
+            f"{_num(r['interval_hi'], 3)}], {int(r['seeds'])} seed(s) x {int(r['scenes'])} scenes"
+        )
+
+    c1, c2 = claims["prediction_rate_over_90"], claims["prediction_92_of_100"]
+    return [
+        f"| {c1.claim} | > 90% | {cell(big)} | **{big['verdict_over_90']}** | "
+        "[prediction_rate](tables/prediction_rate.md) |",
+        f"| {c2.claim} | 92/100 | {cell(small)} | **{small['consistent_with_92']}** | "
+        "[prediction_rate](tables/prediction_rate.md) |",
+    ]
+
+
+def write_results_readme(
+    results_dir: Path,
+    tables: dict[str, pd.DataFrame],
+    runs: Sequence[RunLog],
+    figures: dict[str, list[Path]] | None = None,
+    runs_root: Path | None = None,
+    paper_dir: Path = PAPER_DIR,
+) -> Path:
+    """Write ``results_dir/README.md`` from the frames of ``tables.write_tables``."""
+    results_dir = Path(results_dir)
+    claims = paper_claims(paper_dir)
+    prov, quick, short = _provenance(runs)
+    t4, t5, pr = tables["table4"], tables["table5"], tables["prediction_rate"]
+    out = ["# Results: MPT-NCE vs MADDPG, against the paper's numbers", ""]
+    if not runs:
+        out += ["> **No finished runs were found: every verdict below is 'missing'.**", ""]
+    if quick:
+        out += [
+            "> **SMOKE RUN (`--quick`): these numbers come from runs shrunk to minutes. "
+            "They check the pipeline and are NOT a reproduction of the paper.**",
+            "",
+        ]
+    elif short:
+        out += [
+            f"> **Runs are shorter than the paper's {PAPER_EPISODES:,} episodes (D5); "
+            "stable times and rewards are not comparable with the paper's.**",
+            "",
+        ]
+    src = "the finished runs"
+    if runs_root is not None:
+        src = f"the finished runs under `{os.path.relpath(runs_root, results_dir)}`"
+    out += [
+        f"Generated by `reproduce.report.make_all` from {src}. The paper's numbers, each "
+        "with the sentence it came from, are in [paper/](paper/README.md). Intervals are "
+        "95% bootstrap intervals across seeds (seeded, so the tables are reproducible "
+        "byte for byte); verdict rules are written at the top of each table.",
+        "",
+        "## Where the numbers come from",
+        "",
+        prov,
+        "## Headline claims (abstract, Sections 4.2-4.4, conclusions)",
+        "",
+        "| claim | paper | ours | verdict | evidence |",
+        "|---|---|---|---|---|",
+    ]
+    out += _prediction_claims(pr, claims)
+    frames = {"table4": t4, "table5": t5}
+    for claim_id, name, experiment, curve in HEADLINE:
+        c, r = claims[claim_id], _row(frames[name], experiment, curve)
+        paper = f"{_num(r['paper_pct'])}%"
+        if r["paper_pct_text"] != r["paper_pct"]:
+            paper += f" (text: {_num(r['paper_pct_text'])}%)"
+        link = f"[{name} {experiment} {curve}](tables/{name}.md)"
+        out.append(f"| {c.claim} | {paper} | {_pct_cell(r)} | **{r['verdict']}** | {link} |")
+    for name, title in (
+        ("table4", "Table 4 (stable reward values)"),
+        ("table5", "Table 5 (stable training times)"),
+    ):
+        df = frames[name]
+        out += [
+            "",
+            f"## {title}: every row",
+            "",
+            f"Full table with means, IQMs and intervals: [{name}.md](tables/{name}.md), "
+            f"[{name}.csv](tables/{name}.csv).",
+            "",
+            "| experiment | curve | paper % | our % [95% CI] | P(MPT-NCE better) | verdict |",
+            "|---|---|---|---|---|---|",
+        ]
+        for _, r in df.iterrows():
+            out.append(
+                f"| {r['experiment']} | {r['curve']} | {_num(r['paper_pct'])}% | "
+                f"{_pct_cell(r)} | {_num(r['prob_improvement'])} | **{r['verdict']}** |"
+            )
+    out += [
+        "",
+        "## Figures",
+        "",
+        "| figure | the paper's claim | verdicts of the rows it rests on | files |",
+        "|---|---|---|---|",
+    ]
+    for claim_id, stem, experiment in FIGURE_CLAIMS:
+        rows = []
+        for name in ("table4", "table5"):
+            df = frames[name]
+            for _, r in df[df["experiment"] == experiment].iterrows():
+                rows.append(f"{name} {r['curve']}: {r['verdict']}")
+        files = (figures or {}).get(stem, [])
+        has_runs = any(r.experiment == experiment for r in runs)
+        if files and has_runs:
+            links = ", ".join(
+                f"[{Path(f).suffix[1:].upper()}](figures/{Path(f).name})" for f in files
+            )
+            embed = f"<br>![{stem}](figures/{stem}.png)"
+        elif has_runs:
+            links, embed = "not drawn yet (`reproduce figures`)", ""
+        else:
+            links, embed = "missing (no runs)", ""
+        out.append(f"| {stem} | {claims[claim_id].claim} | {'; '.join(rows)} | {links}{embed} |")
+    counts = pd.concat([t4["verdict"], t5["verdict"]]).value_counts()
+    out += ["", "## Verdict counts (Tables 4 and 5, 12 rows each)", ""]
+    out += [
+        f"- {v}: {int(counts.get(v, 0))}"
+        for v in ("reproduced", "direction only", "not reproduced", "inconclusive", "missing")
+    ]
+    out += [
+        "",
+        "## Files",
+        "",
+        "- [tables/table4.md](tables/table4.md), [tables/table4.csv](tables/table4.csv)",
+        "- [tables/table5.md](tables/table5.md), [tables/table5.csv](tables/table5.csv)",
+        "- [tables/prediction_rate.md](tables/prediction_rate.md), "
+        "[tables/prediction_rate.csv](tables/prediction_rate.csv)",
+        "- [tables/seed_metrics.csv](tables/seed_metrics.csv): per-seed values (D21-D23)",
+        "- [paper/](paper/README.md): the paper's numbers, transcribed",
+    ]
+    for stem in FIGURE_NAMES.values():
+        out.append(f"- figures/{stem}: [PNG](figures/{stem}.png), [PDF](figures/{stem}.pdf)")
+    path = results_dir / "README.md"
+    atomic_write_bytes(path, ("\n".join(out) + "\n").encode())
+    return path
+
+
+def _runs(runs_root: Path) -> list[RunLog]:
+    return finished_runs(Path(runs_root)) if Path(runs_root).exists() else []
+
+
+def _existing_figures(results_dir: Path) -> dict[str, list[Path]]:
+    folder = Path(results_dir) / "figures"
+    out = {}
+    for stem in FIGURE_NAMES.values():
+        out[stem] = [f for f in (folder / f"{stem}.png", folder / f"{stem}.pdf") if f.exists()]
+    return out
+
+
+def make_tables(
+    runs_root: Path, results_dir: Path, rng_seed: int = 0, paper_dir: Path = PAPER_DIR
+) -> list[Path]:
+    """``reproduce tables``: write ``results_dir/tables/*`` from the finished runs."""
+    folder = Path(results_dir) / "tables"
+    write_tables(_runs(runs_root), folder, paper_dir, rng_seed)
+    return [folder / name for name in TABLE_FILES]
+
+
+def make_figures(
+    runs_root: Path, results_dir: Path, rng_seed: int = 0, paper_dir: Path = PAPER_DIR
+) -> list[Path]:
+    """``reproduce figures``: write ``results_dir/figures/*`` (Figs. 5, 6, 9, 10 that the
+    runs allow) and, since they are cheap and the figures rest on them, the tables."""
+    runs = _runs(runs_root)
+    written = write_figures(runs, Path(results_dir) / "figures", paper_dir, rng_seed)
+    paths = [p for files in written.values() for p in files]
+    return paths + make_tables(runs_root, results_dir, rng_seed, paper_dir)
+
+
+def make_readme(
+    runs_root: Path, results_dir: Path, rng_seed: int = 0, paper_dir: Path = PAPER_DIR
+) -> Path:
+    """``reproduce compare``: write ``results_dir/README.md`` (verdicts from freshly
+    computed tables; links to the figures already drawn)."""
+    runs = _runs(runs_root)
+    frames = compute_tables(runs, paper_dir, rng_seed)
+    figures = _existing_figures(results_dir)
+    return write_results_readme(results_dir, frames, runs, figures, runs_root, paper_dir)
+
+
+def make_all(
+    runs_root: Path,
+    results_dir: Path,
+    rng_seed: int = 0,
+    figures: bool = True,
+    paper_dir: Path = PAPER_DIR,
+) -> dict[str, Any]:
+    """Load the finished runs under ``runs_root`` (``runs/<experiment>/<method>/seed<k>``)
+    and write ``results_dir/tables/*``, ``results_dir/figures/*`` (unless ``figures`` is
+    False) and ``results_dir/README.md``. Missing experiments or methods become 'missing'
+    rows; 1 or 2 seeds give 'inconclusive'. Returns the frames and written paths."""
+    runs = _runs(runs_root)
+    results_dir = Path(results_dir)
+    frames = write_tables(runs, results_dir / "tables", paper_dir, rng_seed)
+    figs = write_figures(runs, results_dir / "figures", paper_dir, rng_seed) if figures else None
+    readme = write_results_readme(results_dir, frames, runs, figs, runs_root, paper_dir)
+    return {"tables": frames, "figures": figs, "readme": readme, "runs": len(runs)}

@@ -1,0 +1,144 @@
+"""The on-disk format of one training run, and atomic writes.
+
+``results/runs/<experiment>/<method>/seed<k>/`` holds:
+
+- ``config.json``   the resolved config (and its hash, ``config_hash``)
+- ``manifest.json`` commit, dirty flag, command, versions, hardware, wall time, seed, status
+- ``returns.npz``   ``returns`` float32 ``[episodes, agents]`` (per-episode, per-agent sums of
+  rewards), ``agent_names``, ``teams`` (``detection`` / ``interference`` per agent)
+- ``learn.npz``     one row per learn round: episode, critic_loss, actor_loss, q_mean, ...
+- ``eval.json``     periodic and final evaluation (prediction rate, tracking metrics)
+- ``policy_{start,mid,final}.pt`` the actors' weights (small; for rendering and evaluation)
+- ``resume.pt``     everything needed to resume (while running; removed when finished)
+
+Every file is written to a temporary name and renamed, so a crash leaves either the old
+or the new file, never half of one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TEAMS = ("detection", "interference")
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_json(path: Path, obj: Any) -> None:
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+
+
+def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
+    import io
+
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def read_json(path: Path) -> Any:
+    try:
+        return json.loads(Path(path).read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"corrupted run file {path}: {err}") from err
+
+
+@dataclass
+class RunLog:
+    """What the metrics need of one run."""
+
+    experiment: str
+    method: str
+    seed: int
+    agent_names: list[str]
+    teams: list[str]
+    returns: np.ndarray
+    """``[episodes, agents]`` float32."""
+    evaluation: dict[str, Any] = field(default_factory=dict)
+    folder: Path | None = None
+
+    def team_mask(self, team: str) -> np.ndarray:
+        if team not in TEAMS:
+            raise ValueError(f"team must be one of {TEAMS}, got {team!r}")
+        return np.array([t == team for t in self.teams])
+
+
+def save_returns(
+    folder: Path, returns: np.ndarray, agent_names: list[str], teams: list[str]
+) -> None:
+    if returns.ndim != 2 or returns.shape[1] != len(agent_names) or len(teams) != len(agent_names):
+        raise ValueError(
+            f"returns must be [episodes, {len(agent_names)}], got {returns.shape}; "
+            f"teams {len(teams)} for {len(agent_names)} agents"
+        )
+    bad = sorted(set(teams) - set(TEAMS))
+    if bad:
+        raise ValueError(f"teams must be among {TEAMS}, got {bad}")
+    atomic_save_npz(
+        Path(folder) / "returns.npz",
+        returns=np.asarray(returns, dtype=np.float32),
+        agent_names=np.array(agent_names),
+        teams=np.array(teams),
+    )
+
+
+def load_run(folder: Path) -> RunLog:
+    """A finished or partial run; raises ``ValueError`` naming the file if one is corrupted."""
+    folder = Path(folder)
+    cfg = read_json(folder / "config.json")
+    path = folder / "returns.npz"
+    try:
+        with np.load(path) as z:
+            returns, names, teams = (
+                z["returns"],
+                [str(n) for n in z["agent_names"]],
+                [str(t) for t in z["teams"]],
+            )
+    except (OSError, KeyError, ValueError) as err:
+        raise ValueError(f"corrupted run file {path}: {err}") from err
+    evaluation = read_json(folder / "eval.json") if (folder / "eval.json").exists() else {}
+    return RunLog(
+        experiment=cfg["experiment"],
+        method=cfg["method"],
+        seed=int(cfg["seed"]),
+        agent_names=names,
+        teams=teams,
+        returns=returns,
+        evaluation=evaluation,
+        folder=folder,
+    )
+
+
+def is_finished(folder: Path) -> bool:
+    m = Path(folder) / "manifest.json"
+    return m.exists() and read_json(m).get("status") == "finished"
+
+
+def finished_runs(root: Path) -> list[RunLog]:
+    """Every finished run under ``root`` (``runs/<experiment>/<method>/seed<k>``), sorted."""
+    out = []
+    for m in sorted(Path(root).glob("*/*/seed*/manifest.json")):
+        if is_finished(m.parent):
+            out.append(load_run(m.parent))
+    return out

@@ -1,0 +1,401 @@
+"""Tables 4 and 5 and the prediction rate: the paper's value beside ours, with a verdict.
+
+``write_tables(runs, out_dir)`` writes ``table4``, ``table5`` and ``prediction_rate`` as
+``.csv`` (fixed ``%.4f`` floats, ``#`` comment lines carrying the verdict rules) and
+``.md``, plus ``seed_metrics.csv`` (the per-seed values every number comes from). Same
+runs, same bytes: every interval is a seeded bootstrap (``stats.rng_for``).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import metrics, stats
+from .paper_numbers import PAPER_DIR, PaperRow, paper_table
+from .runlog import RunLog, atomic_write_bytes
+
+METHODS = ("maddpg", "mptnce")
+METHOD_LABEL = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}
+MIN_SEEDS = 3
+TOLERANCE_PP = 0.01
+"""Percentage points: the paper prints two decimals, truncated or rounded (D25)."""
+VERDICTS = ("reproduced", "direction only", "not reproduced", "inconclusive", "missing")
+
+VERDICT_RULES = (
+    "Verdict rules. CI is the 95% stratified-bootstrap interval (2000 resamples, seeds "
+    "resampled within each method independently) of our percentage improvement of MPT-NCE "
+    "over MADDPG, computed from the across-seed means with the paper's formula (D25). "
+    "'Contains the paper's percentage' means CI low - 0.01 <= paper % <= CI high + 0.01 "
+    "(the paper prints two decimals, truncated or rounded). 'Excludes 0 on the paper's "
+    "side' means CI low > 0 (every paper percentage is positive).",
+    "reproduced: CI excludes 0 on the paper's side and contains the paper's percentage;",
+    "direction only: CI excludes 0 on the paper's side but does not contain the paper's "
+    "percentage;",
+    "not reproduced: CI does not exclude 0 on the paper's side (it contains 0 or lies on "
+    "the other side) and does not contain the paper's percentage;",
+    "inconclusive: CI contains both 0 and the paper's percentage, or fewer than 3 seeds "
+    "per method;",
+    "missing: no finished run of one of the methods.",
+)
+PREDICTION_RULES = (
+    "Prediction-rate rules (D24). Interval = the union of the Clopper-Pearson 95% interval "
+    "of the successes pooled over seeds and the 95% bootstrap interval of the across-seed "
+    "mean rate (pooling alone would ignore seed-to-seed variation).",
+    "'> 90%' (MPT-NCE rows): reproduced if the interval's lower bound >= 0.90; not "
+    "reproduced if its upper bound < 0.90; else inconclusive; inconclusive too with fewer "
+    "than 3 seeds; missing without runs.",
+    "'92/100': consistent if 0.92 lies inside the interval, else inconsistent.",
+    "The paper gives no MADDPG prediction rate, so MADDPG rows carry 'n/a (no paper claim)'.",
+)
+
+
+# ------------------------------------------------------------------------ per seed
+def seed_metrics(runs: Sequence[RunLog], window: int | None = None) -> pd.DataFrame:
+    """One row per (experiment, method, seed, curve): ``episodes``, ``window``,
+    ``stable_reward`` (D23), ``stable_time`` (D22) and ``reached_stable``.
+
+    A curve that never becomes stable gets ``stable_time = episodes`` (censored: it was not
+    stable within the training budget) and ``reached_stable = False``.
+    """
+    rows = []
+    for run in runs:
+        for curve, m in metrics.run_metrics(run, window).items():
+            reached = m["stable_time"] is not None
+            rows.append(
+                {
+                    "experiment": run.experiment,
+                    "method": run.method,
+                    "seed": int(run.seed),
+                    "curve": curve,
+                    "episodes": m["episodes"],
+                    "window": m["window"],
+                    "stable_reward": m["stable_reward"],
+                    "stable_time": float(m["stable_time"] if reached else m["episodes"]),
+                    "reached_stable": reached,
+                }
+            )
+    cols = ["experiment", "method", "seed", "curve", "episodes", "window"]
+    cols += ["stable_reward", "stable_time", "reached_stable"]
+    df = pd.DataFrame(rows, columns=cols)
+    return df.sort_values(["experiment", "method", "seed", "curve"], ignore_index=True)
+
+
+def _values(sm: pd.DataFrame, experiment: str, method: str, curve: str, col: str) -> np.ndarray:
+    sel = (sm["experiment"] == experiment) & (sm["method"] == method) & (sm["curve"] == curve)
+    return sm.loc[sel, col].to_numpy(dtype=np.float64)
+
+
+# ------------------------------------------------------------------------ verdicts
+def verdict(
+    ci_low: float,
+    ci_high: float,
+    paper_pct: float,
+    n_new: int,
+    n_old: int,
+    tolerance: float = TOLERANCE_PP,
+    min_seeds: int = MIN_SEEDS,
+) -> str:
+    """One of ``VERDICTS`` under ``VERDICT_RULES`` (same words, same order)."""
+    if n_new == 0 or n_old == 0:
+        return "missing"
+    if n_new < min_seeds or n_old < min_seeds or not (math.isfinite(ci_low + ci_high)):
+        return "inconclusive"
+    side = 1.0 if paper_pct >= 0 else -1.0
+    excludes_zero = ci_low > 0 if side > 0 else ci_high < 0
+    contains_paper = ci_low - tolerance <= paper_pct <= ci_high + tolerance
+    if excludes_zero:
+        return "reproduced" if contains_paper else "direction only"
+    return "inconclusive" if contains_paper else "not reproduced"
+
+
+# ------------------------------------------------------------------- Tables 4 and 5
+def _compare_table(
+    sm: pd.DataFrame,
+    paper: dict[tuple[str, str], PaperRow],
+    name: str,
+    col: str,
+    pct: Callable[[Any, Any], Any],
+    higher_is_better: bool,
+    rng_seed: int,
+) -> pd.DataFrame:
+    rows = []
+    mode = metrics.PAPER_ROUNDING[name]
+    for (experiment, curve), p in paper.items():
+        row: dict[str, Any] = {
+            "experiment": experiment,
+            "curve": curve,
+            "paper_maddpg": p.maddpg,
+            "paper_mptnce": p.mptnce,
+            "paper_pct": p.pct,
+            "paper_pct_text": p.pct_text,
+            "paper_pct_recomputed": pct(p.mptnce, p.maddpg),
+            "paper_pct_recomputed_printed": metrics.paper_rounding(pct(p.mptnce, p.maddpg), mode),
+        }
+        xs = {}
+        for method in METHODS:
+            x = _values(sm, experiment, method, curve, col)
+            xs[method] = x
+            s = stats.summarize(x, stats.rng_for(rng_seed, name, experiment, curve, method))
+            for key, value in s.items():
+                row[f"{method}_{key}"] = value
+            if name == "table5":
+                reached = _values(sm, experiment, method, curve, "reached_stable")
+                row[f"{method}_unstable"] = int(np.sum(reached == 0))
+        new, old = xs["mptnce"], xs["maddpg"]
+        row["our_pct"] = pct(row["mptnce_mean"], row["maddpg_mean"])
+        row["our_pct_lo"], row["our_pct_hi"] = stats.stratified_bootstrap_compare(
+            new, old, stats.mean, pct, rng=stats.rng_for(rng_seed, name, experiment, curve, "pct")
+        )
+        row["prob_improvement"] = stats.probability_of_improvement(new, old, higher_is_better)
+        row["verdict"] = verdict(row["our_pct_lo"], row["our_pct_hi"], p.pct, new.size, old.size)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def table4(
+    runs: Sequence[RunLog] | pd.DataFrame, paper_dir: Path = PAPER_DIR, rng_seed: int = 0
+) -> pd.DataFrame:
+    """Table 4 (stable reward values, D23), one row per (experiment, curve).
+
+    ``runs`` are RunLogs or a ``seed_metrics`` frame. Columns: the paper's two values, its
+    printed %, the text's %, the % recomputed from its values (exact and as printed);
+    per method ``n``, ``mean``/``iqm`` with ``_lo``/``_hi`` 95% bootstrap bounds; ``our_pct``
+    (D25, from the means) and its interval, ``prob_improvement``, ``verdict``.
+    """
+    sm = runs if isinstance(runs, pd.DataFrame) else seed_metrics(runs)
+    paper = paper_table("table4", paper_dir)
+    return _compare_table(
+        sm, paper, "table4", "stable_reward", metrics.pct_increase_reward, True, rng_seed
+    )
+
+
+def table5(
+    runs: Sequence[RunLog] | pd.DataFrame, paper_dir: Path = PAPER_DIR, rng_seed: int = 0
+) -> pd.DataFrame:
+    """Table 5 (stable training times in episodes, D22), laid out as ``table4`` plus
+    ``<method>_unstable``: seeds whose curve never became stable (counted at their episode
+    budget)."""
+    sm = runs if isinstance(runs, pd.DataFrame) else seed_metrics(runs)
+    paper = paper_table("table5", paper_dir)
+    return _compare_table(
+        sm, paper, "table5", "stable_time", metrics.pct_increase_time, False, rng_seed
+    )
+
+
+# ------------------------------------------------------------------ prediction rate
+def prediction_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
+    """Prediction rate per (method, success definition, scene count) of the prediction
+    runs (D24): pooled successes with Clopper-Pearson bounds (``cp_lo``, ``cp_hi``), the
+    across-seed mean with bootstrap bounds, the union interval, and the two verdicts of
+    ``PREDICTION_RULES``. Scene counts 1000 and 100 always get a row ('missing' if absent).
+    """
+    per_seed: dict[tuple[str, str, int], list[tuple[int, int]]] = {}
+    for run in runs:
+        if run.experiment != "prediction":
+            continue
+        for r in metrics.prediction_rate(run.evaluation):
+            per_seed.setdefault((run.method, r["definition"], r["scenes"]), []).append(
+                (r["successes"], r["scenes"])
+            )
+    definitions = list(metrics.SUCCESS_DEFINITIONS)
+    definitions += sorted({d for (_, d, _) in per_seed} - set(definitions))
+    scenes = sorted({n for (_, _, n) in per_seed} | {1000, 100}, reverse=True)
+    rows = []
+    for method in METHODS:
+        for definition in definitions:
+            for n in scenes:
+                obs = per_seed.get((method, definition, n), [])
+                rows.append(_prediction_row(method, definition, n, obs, rng_seed))
+    return pd.DataFrame(rows)
+
+
+def _prediction_row(
+    method: str, definition: str, n: int, obs: list[tuple[int, int]], rng_seed: int
+) -> dict[str, Any]:
+    nan = float("nan")
+    row: dict[str, Any] = {"method": method, "definition": definition, "scenes": n}
+    row["seeds"] = len(obs)
+    if not obs:
+        row.update(successes=0, trials=0, pooled_rate=nan, cp_lo=nan, cp_hi=nan)
+        row.update(seed_mean=nan, seed_lo=nan, seed_hi=nan, seed_min=nan, seed_max=nan)
+        row.update(interval_lo=nan, interval_hi=nan)
+        row["verdict_over_90"] = "missing" if method == "mptnce" else "n/a (no paper claim)"
+        row["consistent_with_92"] = "missing" if method == "mptnce" else "n/a (no paper claim)"
+        return row
+    k = sum(o[0] for o in obs)
+    trials = sum(o[1] for o in obs)
+    cp_lo, cp_hi = metrics.clopper_pearson(k, trials)
+    rates = np.array([o[0] / o[1] for o in obs])
+    b_lo, b_hi = stats.bootstrap_ci(
+        rates, stats.mean, rng=stats.rng_for(rng_seed, "prediction", method, definition, str(n))
+    )
+    lo, hi = min(cp_lo, b_lo), max(cp_hi, b_hi)
+    row.update(successes=k, trials=trials, pooled_rate=k / trials, cp_lo=cp_lo, cp_hi=cp_hi)
+    row.update(seed_mean=float(rates.mean()), seed_lo=b_lo, seed_hi=b_hi)
+    row.update(seed_min=float(rates.min()), seed_max=float(rates.max()))
+    row.update(interval_lo=lo, interval_hi=hi)
+    if method != "mptnce":
+        row["verdict_over_90"] = row["consistent_with_92"] = "n/a (no paper claim)"
+        return row
+    if len(obs) < MIN_SEEDS:
+        row["verdict_over_90"] = "inconclusive"
+    elif lo >= 0.90:
+        row["verdict_over_90"] = "reproduced"
+    elif hi < 0.90:
+        row["verdict_over_90"] = "not reproduced"
+    else:
+        row["verdict_over_90"] = "inconclusive"
+    row["consistent_with_92"] = "consistent" if lo <= 0.92 <= hi else "inconsistent"
+    return row
+
+
+# ------------------------------------------------------------------------- writing
+def _csv_bytes(df: pd.DataFrame, comments: Sequence[str]) -> bytes:
+    buf = io.StringIO()
+    for line in comments:
+        buf.write(f"# {line}\n")
+    df.to_csv(buf, index=False, float_format="%.4f", na_rep="NA", lineterminator="\n")
+    return buf.getvalue().encode()
+
+
+def _fmt(x: Any, digits: int) -> str:
+    if isinstance(x, str):
+        return x
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "NA"
+    return f"{x:.{digits}f}"
+
+
+def _interval(v: float, lo: float, hi: float, digits: int) -> str:
+    if not math.isfinite(v):
+        return "NA"
+    return f"{_fmt(v, digits)} [{_fmt(lo, digits)}, {_fmt(hi, digits)}]"
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def compare_markdown(df: pd.DataFrame, title: str, value_digits: int) -> str:
+    """Markdown of a ``table4``/``table5`` frame: title, rules, one row per comparison."""
+    header = ["Experiment", "Curve", "Paper MADDPG", "Paper MPT-NCE", "Paper %"]
+    for m in METHODS:
+        header += [f"Ours {METHOD_LABEL[m]} mean [95% CI]", "IQM [95% CI]", "seeds"]
+    header += ["Our % [95% CI]", "P(MPT-NCE better)", "Verdict"]
+    rows = []
+    for _, r in df.iterrows():
+        cells = [r["experiment"], r["curve"], _fmt(r["paper_maddpg"], value_digits)]
+        cells += [_fmt(r["paper_mptnce"], value_digits)]
+        pct = _fmt(r["paper_pct"], 2)
+        if r["paper_pct_text"] != r["paper_pct"]:
+            pct += f" (text: {_fmt(r['paper_pct_text'], 2)})"
+        cells.append(pct)
+        for m in METHODS:
+            cells.append(
+                _interval(r[f"{m}_mean"], r[f"{m}_mean_lo"], r[f"{m}_mean_hi"], value_digits)
+            )
+            cells.append(_interval(r[f"{m}_iqm"], r[f"{m}_iqm_lo"], r[f"{m}_iqm_hi"], value_digits))
+            seeds = str(int(r[f"{m}_n"]))
+            if f"{m}_unstable" in r and r[f"{m}_unstable"]:
+                seeds += f" ({int(r[f'{m}_unstable'])} never stable)"
+            cells.append(seeds)
+        cells.append(_interval(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
+        cells += [_fmt(r["prob_improvement"], 2), f"**{r['verdict']}**"]
+        rows.append(cells)
+    rules = "\n".join(f"- {line}" if i else line for i, line in enumerate(VERDICT_RULES))
+    return f"# {title}\n\n{rules}\n\n" + _md_table(header, rows)
+
+
+def prediction_markdown(df: pd.DataFrame) -> str:
+    header = ["Method", "Success definition", "Scenes", "Seeds", "Pooled rate [CP 95%]"]
+    header += ["Seed mean [bootstrap 95%]", "Seed min-max", "> 90%", "92/100"]
+    rows = []
+    for _, r in df.iterrows():
+        rows.append(
+            [
+                METHOD_LABEL[r["method"]],
+                r["definition"],
+                str(int(r["scenes"])),
+                str(int(r["seeds"])),
+                _interval(r["pooled_rate"], r["cp_lo"], r["cp_hi"], 3),
+                _interval(r["seed_mean"], r["seed_lo"], r["seed_hi"], 3),
+                "NA" if not r["seeds"] else f"{r['seed_min']:.3f}-{r['seed_max']:.3f}",
+                f"**{r['verdict_over_90']}**",
+                r["consistent_with_92"],
+            ]
+        )
+    rules = "\n".join(f"- {line}" if i else line for i, line in enumerate(PREDICTION_RULES))
+    lo, hi = metrics.clopper_pearson(92, 100)
+    note = (
+        f"The paper's own 92/100 has the Clopper-Pearson 95% interval [{lo:.3f}, {hi:.3f}]: "
+        "by itself it does not establish a rate above 90%.\n"
+    )
+    return (
+        "# Prediction rate (Section 4.2, abstract)\n\n"
+        + rules
+        + "\n\n"
+        + note
+        + "\n"
+        + (_md_table(header, rows))
+    )
+
+
+TABLE_FILES = (
+    "table4.csv",
+    "table4.md",
+    "table5.csv",
+    "table5.md",
+    "prediction_rate.csv",
+    "prediction_rate.md",
+    "seed_metrics.csv",
+)
+"""What ``write_tables`` writes, in order."""
+
+
+def compute_tables(
+    runs: Sequence[RunLog], paper_dir: Path = PAPER_DIR, rng_seed: int = 0
+) -> dict[str, pd.DataFrame]:
+    """``table4``, ``table5``, ``prediction_rate`` and ``seed_metrics`` frames, unwritten."""
+    sm = seed_metrics(runs)
+    return {
+        "table4": table4(sm, paper_dir, rng_seed),
+        "table5": table5(sm, paper_dir, rng_seed),
+        "prediction_rate": prediction_table(runs, rng_seed),
+        "seed_metrics": sm,
+    }
+
+
+def write_tables(
+    runs: Sequence[RunLog],
+    out_dir: Path,
+    paper_dir: Path = PAPER_DIR,
+    rng_seed: int = 0,
+) -> dict[str, pd.DataFrame]:
+    """Write ``TABLE_FILES`` into ``out_dir``: ``table4``, ``table5``, ``prediction_rate``
+    (``.csv`` and ``.md``) and ``seed_metrics.csv``; return the frames by name."""
+    out_dir = Path(out_dir)
+    frames = compute_tables(runs, paper_dir, rng_seed)
+    sm = frames["seed_metrics"]
+    titles = {
+        "table4": ("Table 4: stable reward values (D23)", 2),
+        "table5": ("Table 5: stable training times in episodes (D22)", 0),
+    }
+    for name, (title, digits) in titles.items():
+        atomic_write_bytes(out_dir / f"{name}.csv", _csv_bytes(frames[name], VERDICT_RULES))
+        md = compare_markdown(frames[name], title, digits)
+        atomic_write_bytes(out_dir / f"{name}.md", md.encode())
+    pr = frames["prediction_rate"]
+    atomic_write_bytes(out_dir / "prediction_rate.csv", _csv_bytes(pr, PREDICTION_RULES))
+    atomic_write_bytes(out_dir / "prediction_rate.md", prediction_markdown(pr).encode())
+    sm_comment = ("Per-seed values behind table4/table5 (D21-D23).",)
+    atomic_write_bytes(out_dir / "seed_metrics.csv", _csv_bytes(sm, sm_comment))
+    return frames
