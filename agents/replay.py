@@ -1,0 +1,138 @@
+"""Joint replay memory: one ring buffer for all agents, gathered with one index per learner.
+
+PARL keeps one ``ReplayMemory`` per agent, appended in lockstep, and every learner
+gathers all agents' rows at its own index. Here the same rows live in one set of arrays
+(``[capacity, ...]``, float32, on the learner's device), so a whole learn round's
+minibatches are a handful of vectorised gathers (performance.md, item 2).
+
+Storage, per transition (position order, see ``agents/layout.py``):
+``obs[g] [cap, G_g, obs_dim_g]``, ``act [cap, N, act_dim]``, ``rew [cap, N]``,
+``next_obs[g]``, ``done [cap, N]`` (1.0 = terminal: no bootstrap).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from agents.batch import Batch
+from agents.layout import AgentLayout
+
+
+class JointReplay:
+    """Ring buffer of joint transitions with PARL's uniform sampling (with replacement).
+
+    Args:
+        layout: agents' shapes.
+        capacity: number of transitions kept (D8: 1e5).
+        device: where the arrays live.
+        rng: the generator that draws minibatch indices (never the global ``np.random``).
+    """
+
+    def __init__(
+        self, layout: AgentLayout, capacity: int, device: torch.device, rng: np.random.Generator
+    ) -> None:
+        self.layout, self.capacity, self.device, self.rng = layout, capacity, device, rng
+        n, a = layout.n_agents, layout.act_dim
+
+        def zeros(*shape: int) -> Tensor:
+            return torch.zeros((capacity, *shape), dtype=torch.float32, device=device)
+
+        self.obs = [zeros(g.size, g.obs_dim) for g in layout.groups]
+        self.next_obs = [zeros(g.size, g.obs_dim) for g in layout.groups]
+        self.act = zeros(n, a)
+        self.rew = zeros(n)
+        self.done = zeros(n)
+        self.ptr = 0
+        """Row the next transition is written to."""
+        self.size = 0
+        """Number of valid rows (PARL's ``rpm.size()``)."""
+
+    def __len__(self) -> int:
+        return self.size
+
+    def _arrays(self) -> list[Tensor]:
+        return [*self.obs, *self.next_obs, self.act, self.rew, self.done]
+
+    @torch.no_grad()
+    def add(
+        self,
+        obs: list[Tensor],
+        act: Tensor,
+        rew: Tensor,
+        next_obs: list[Tensor],
+        done: Tensor,
+    ) -> None:
+        """Append E transitions: ``obs[g] [E, G_g, d_g]``, ``act [E, N, A]``, ``rew [E, N]``,
+        ``next_obs[g]``, ``done [E, N]`` (all in position order, on ``self.device``)."""
+        e = act.shape[0]
+        if e > self.capacity:  # only the newest `capacity` survive, as if appended one by one
+            keep = slice(e - self.capacity, e)
+            obs, next_obs = [x[keep] for x in obs], [x[keep] for x in next_obs]
+            self.ptr = (self.ptr + e - self.capacity) % self.capacity
+            act, rew, done, e = act[keep], rew[keep], done[keep], self.capacity
+        rows = (self.ptr + torch.arange(e, device=self.device)) % self.capacity
+        for dst, src in zip(self._arrays(), [*obs, *next_obs, act, rew, done], strict=True):
+            dst.index_copy_(0, rows, src.to(dst.dtype))
+        self.ptr = (self.ptr + e) % self.capacity
+        self.size = min(self.size + e, self.capacity)
+
+    def sample_indices(self, n_sets: int, batch_size: int) -> np.ndarray:
+        """``[n_sets, batch_size]`` uniform row indices with replacement (PARL's ``make_index``),
+        one set per learner, drawn from ``self.rng`` in learner order."""
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay memory")
+        return self.rng.integers(0, self.size, size=(n_sets, batch_size), dtype=np.int64)
+
+    @torch.no_grad()
+    def gather(self, idx: np.ndarray | Tensor, learners: slice | None = None) -> Batch:
+        """Minibatches at ``idx [K, B]`` for the K learners at positions ``learners``
+        (default all N): every agent's obs/act/next_obs, and each learner's own reward and
+        terminal flag (PARL's ``sample_batch_by_index``). ``idx [1, B]`` with K > 1
+        learners gives a shared minibatch (``Batch.shared``)."""
+        idx = torch.as_tensor(idx, device=self.device)
+        k, b = idx.shape
+        learners = slice(0, k) if learners is None else learners
+        n_learners = learners.stop - learners.start
+        shared = k == 1 and n_learners > 1
+        if k != n_learners and not shared:
+            raise ValueError(f"{k} index sets for learners {learners}")
+        flat = idx.reshape(-1)
+
+        def rows(x: Tensor) -> Tensor:  # index_select: ~3x faster than x[idx] here
+            return x.index_select(0, flat).view(k, b, *x.shape[1:])
+
+        own = torch.arange(learners.start, learners.stop, device=self.device).unsqueeze(1)
+        return Batch(
+            obs=tuple(rows(x) for x in self.obs),
+            act=rows(self.act),
+            rew=self.rew[idx, own],
+            next_obs=tuple(rows(x) for x in self.next_obs),
+            done=self.done[idx, own],
+            shared=shared,
+        )
+
+    def state_dict(self) -> dict:
+        """Valid rows only (in storage order) plus the write pointer."""
+        n = self.size
+        return {
+            "arrays": [x[:n].clone() for x in self._arrays()],
+            "ptr": self.ptr,
+            "size": self.size,
+            "capacity": self.capacity,
+        }
+
+    @torch.no_grad()
+    def load_state_dict(self, state: dict) -> None:
+        if state["capacity"] != self.capacity:
+            raise ValueError(
+                f"replay capacity {state['capacity']} in the checkpoint != {self.capacity}"
+            )
+        n = state["size"]
+        for dst, src in zip(self._arrays(), state["arrays"], strict=True):
+            if tuple(src.shape[1:]) != tuple(dst.shape[1:]):
+                raise ValueError(f"replay array shape {tuple(src.shape)} does not fit {dst.shape}")
+            dst.zero_()
+            dst[:n].copy_(src)
+        self.ptr, self.size = int(state["ptr"]), n
