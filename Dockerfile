@@ -1,5 +1,6 @@
-# A thin layer over the README's own commands: `make setup` installs, `make run` is the main job.
-# Mount a host folder on /app/out to keep what the run writes.
+# A thin layer over the README's own commands: `make setup` installs, `make run` is the main
+# job (reproduce-all: the protocol, then figures, tables and verdicts into /app/results).
+# Mount a host folder on /app/results to keep what the run writes (and to resume it).
 FROM python:3.11-slim
 
 # hadolint ignore=DL3008
@@ -11,5 +12,5 @@ WORKDIR /app
 COPY . /app
 RUN make setup
 
-VOLUME ["/app/out"]
+VOLUME ["/app/results"]
 CMD ["make", "run"]

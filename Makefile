@@ -5,7 +5,10 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-.PHONY: setup run demo test lint format bench-env bench-agents clean
+JOBS ?= 2
+RESULTS ?= results
+
+.PHONY: setup run quick reproduce figures demo test lint format bench bench-env bench-agents clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON_BIN) -m venv $(VENV)
@@ -15,8 +18,24 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-## the main job; until the reproduction pipeline lands it is the demo rollout
-run: demo
+## the main job: the whole protocol (2 experiments x 2 methods x 10 seeds, resumable),
+## then every figure, table and verdict in $(RESULTS)/
+run: $(STAMP)
+	$(VENV)/bin/reproduce-all --jobs $(JOBS) --results $(RESULTS)
+
+## the same pipeline shrunk to minutes, into out/quick (a smoke check, not a result)
+quick: $(STAMP)
+	$(VENV)/bin/reproduce-all --quick --jobs $(JOBS) --results $(OUT)/quick
+
+reproduce: $(STAMP)
+	$(VENV)/bin/reproduce all --jobs $(JOBS) --results $(RESULTS)
+
+## figures and tables from existing run data, no training
+figures: $(STAMP)
+	$(VENV)/bin/reproduce figures --results $(RESULTS)
+	$(VENV)/bin/reproduce tables --results $(RESULTS)
+	$(VENV)/bin/reproduce compare --results $(RESULTS)
+	$(VENV)/bin/reproduce render --results $(RESULTS)
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo
@@ -32,6 +51,9 @@ lint: $(STAMP)
 format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
+
+bench: $(STAMP)
+	$(VENV)/bin/reproduce bench
 
 bench-env: $(STAMP)
 	$(PY) -m tests.benchmarks.env

@@ -1,32 +1,171 @@
-"""``reproduce`` command line. For now: ``demo`` (a rendered rollout of both paper scenes)."""
+"""``reproduce``: train, run the whole protocol, evaluate, and regenerate every figure and table.
+
+    reproduce train --experiment prediction --method mptnce --seed 0
+    reproduce all --jobs 2                 # 2 experiments x 2 methods x 10 seeds, resumable
+    reproduce figures | tables | compare   # from existing run data, no training
+    reproduce render                       # Figures 4, 7, 8 from saved policies
+    reproduce status | eval | bench | demo
+    reproduce-all [--quick]                # all, then figures, tables and compare
+
+``--quick`` shrinks episodes, seeds and scenes for a minutes-long check of the pipeline.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 from pathlib import Path
 
-from paper_env import parallel_env
-from paper_env.render import save_episode
+from .config import EXPERIMENTS, METHODS
+
+DEFAULT_SEEDS = "0-9"
 
 
-def demo(out: Path, seed: int) -> list[Path]:
-    """One random-policy episode of each paper scene, saved as PNG frames and a GIF."""
-    written = []
-    for scenario in ("prediction", "tracking"):
-        env = parallel_env(scenario, render_mode="rgb_array")
-        paths = save_episode(env, out / scenario, seed=seed, stem=scenario)
-        written += [paths[0], paths[-2], paths[-1]]
-    return written
+def parse_seeds(text: str) -> list[int]:
+    """``0-9`` or ``0,3,5`` -> a sorted list of distinct non-negative seeds."""
+    seeds: set[int] = set()
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds.update(range(lo, hi + 1))
+            else:
+                seeds.add(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--seeds must look like '0-9' or '0,3,5', got {text!r}"
+        ) from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"--seeds must be non-negative, got {text!r}")
+    return sorted(seeds)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="reproduce", description=__doc__)
+def parse_set(items: list[str]) -> dict:
+    """``--set maddpg.batch_size=64 --set env.arena=open`` -> nested overrides (JSON values)."""
+    out: dict = {}
+    for item in items:
+        if "=" not in item:
+            raise SystemExit(f"--set expects key=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        node = out
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out
+
+
+def _choices(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
+    values = [v for v in text.split(",") if v]
+    bad = [v for v in values if v not in allowed]
+    if bad or not values:
+        raise SystemExit(f"{flag} must be a comma-separated subset of {allowed}, got {text!r}")
+    return values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="reproduce", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest="command", required=True)
+
+    def common(p, runs=True):
+        p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
+        if runs:
+            p.add_argument("--quick", action="store_true", help="minutes-long shrunken protocol")
+            p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                           help="override a config field, e.g. mptnce.alpha=0.5")  # fmt: skip
+            p.add_argument("--device", default=None, help="torch device: cpu or cuda")
+
+    p = sub.add_parser("train", help="train one run")
+    p.add_argument("--experiment", choices=EXPERIMENTS, required=True)
+    p.add_argument("--method", choices=METHODS, required=True)
+    p.add_argument("--seed", type=int, default=0)
+    common(p)
+    for name in ("all", "status", "eval"):
+        p = sub.add_parser(name, help={"all": "run the whole protocol (resumable)",
+                                       "status": "what is done, what remains",
+                                       "eval": "re-evaluate finished runs"}[name])  # fmt: skip
+        p.add_argument("--experiments", default=",".join(EXPERIMENTS))
+        p.add_argument("--methods", default=",".join(METHODS))
+        p.add_argument("--seeds", type=parse_seeds, default=None, help=f"default {DEFAULT_SEEDS}")
+        common(p)
+        if name == "all":
+            p.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
+        if name == "eval":
+            p.add_argument("--scenes", type=int, default=1000)
+    for name in ("figures", "tables", "compare", "render"):
+        p = sub.add_parser(name, help=f"regenerate {name} from existing run data")
+        common(p, runs=False)
+    p = sub.add_parser("bench", help="speed: env, acting, learning, episodes/s vs references")
+    p.add_argument("--quick", action="store_true")
     p = sub.add_parser("demo", help="render one random episode of each paper scene")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     p.add_argument("--seed", type=int, default=0, help="episode seed")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except (ValueError, RuntimeError) as err:
+        print(f"reproduce {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+def _dispatch(args) -> int:
+    from . import commands
+
     if args.command == "demo":
-        for path in demo(args.out, args.seed):
+        for path in commands.demo(args.out, args.seed):
             print(path)
+        return 0
+    if args.command == "bench":
+        return commands.bench(quick=args.quick)
+    if args.command in ("figures", "tables", "compare", "render"):
+        return getattr(commands, args.command)(args.results)
+    overrides = parse_set(args.set)
+    if args.device:
+        overrides.setdefault("maddpg", {})["device"] = args.device
+    if args.command == "train":
+        cfg = commands.resolve(args.experiment, args.method, args.seed, args.quick, overrides)
+        print(commands.train_one(cfg, args.results))
+        return 0
+    experiments = _choices(args.experiments, EXPERIMENTS, "--experiments")
+    methods = _choices(args.methods, METHODS, "--methods")
+    seeds = args.seeds or (parse_seeds("0-1") if args.quick else parse_seeds(DEFAULT_SEEDS))
+    plan = commands.protocol(experiments, methods, seeds, args.quick, overrides)
+    if args.command == "all":
+        if args.jobs < 1:
+            raise SystemExit(f"--jobs must be >= 1, got {args.jobs}")
+        return commands.run_all(plan, args.results, args.jobs)
+    if args.command == "status":
+        return commands.status(plan, args.results)
+    return commands.eval_runs(plan, args.results, args.scenes)
+
+
+def main_all(argv: list[str] | None = None) -> int:
+    """``reproduce-all``: the protocol, then figures, tables and compare."""
+    parser = argparse.ArgumentParser(prog="reproduce-all", description=main_all.__doc__)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--results", type=Path, default=Path("results"))
+    parser.add_argument("--seeds", type=parse_seeds, default=None)
+    args = parser.parse_args(argv)
+    base = ["--results", str(args.results)] + (["--quick"] if args.quick else [])
+    seeds = [] if args.seeds is None else ["--seeds", ",".join(map(str, args.seeds))]
+    for cmd in (["all", "--jobs", str(args.jobs), *base, *seeds], ["figures", "--results",
+                str(args.results)], ["tables", "--results", str(args.results)],
+                ["compare", "--results", str(args.results)]):  # fmt: skip
+        rc = main(cmd)
+        if rc:
+            return rc
     return 0

@@ -8,7 +8,9 @@
   rewards), ``agent_names``, ``teams`` (``detection`` / ``interference`` per agent)
 - ``learn.npz``     one row per learn round: episode, critic_loss, actor_loss, q_mean, ...
 - ``eval.json``     periodic and final evaluation (prediction rate, tracking metrics)
-- ``policy_{start,mid,final}.pt`` the actors' weights (small; for rendering and evaluation)
+- ``policy_{mid,final}.pt`` the actors' weights at mid-training and at the end (small; for
+  rendering and evaluation; the initial weights follow from the seed)
+- ``checkpoint_final.pt`` the final learner (weights, targets, optimizers) without replay
 - ``resume.pt``     everything needed to resume (while running; removed when finished)
 
 Every file is written to a temporary name and renamed, so a crash leaves either the old

@@ -1,0 +1,176 @@
+"""What each ``reproduce`` subcommand does (the CLI only parses arguments)."""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+from .config import ExperimentConfig, quick
+from .runlog import is_finished, read_json
+
+
+def resolve(experiment: str, method: str, seed: int, is_quick: bool, overrides: dict):
+    cfg = ExperimentConfig(experiment=experiment, method=method, seed=seed)
+    if is_quick:
+        cfg = quick(cfg)
+    return cfg.with_overrides(overrides) if overrides else cfg
+
+
+def protocol(experiments, methods, seeds, is_quick: bool, overrides: dict) -> list:
+    """Every run of the protocol, in an order that finishes whole experiment pairs early."""
+    return [
+        resolve(e, m, s, is_quick, overrides) for e in experiments for s in seeds for m in methods
+    ]
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one intra-op thread per process (performance.md, item 6)
+
+
+def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Path:
+    _init_worker()
+    from .train import train
+
+    return train(cfg, results, progress=progress)
+
+
+def run_all(plan: list, results: Path, jobs: int) -> int:
+    """Train every run of ``plan`` not yet finished, ``jobs`` processes at a time."""
+    from tqdm import tqdm
+
+    from .train import prepare, run_folder
+
+    todo = []
+    for cfg in plan:
+        if prepare(run_folder(results, cfg), cfg) != "finished":  # also refuses conflicts
+            todo.append(cfg)
+    print(f"protocol: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
+    if not todo:
+        return 0
+    bar = tqdm(total=len(todo), desc="protocol", unit="run", disable=None)
+    failures = 0
+    if jobs == 1:
+        for cfg in todo:
+            train_one(cfg, results, progress=True)
+            bar.update()
+    else:
+        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
+                                 initializer=_init_worker) as pool:  # fmt: skip
+            futures = {pool.submit(train_one, c, results, False): c for c in todo}
+            for fut in as_completed(futures):
+                cfg = futures[fut]
+                try:
+                    fut.result()
+                except Exception as err:  # one failed run must not take the others down
+                    failures += 1
+                    print(f"run {cfg.experiment}/{cfg.method}/seed{cfg.seed} failed: {err}")
+                bar.update()
+    bar.close()
+    return 1 if failures else 0
+
+
+def status(plan: list, results: Path) -> int:
+    from .train import run_folder
+
+    done, partial, missing, walls = [], [], [], []
+    for cfg in plan:
+        folder = run_folder(results, cfg)
+        label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
+        if is_finished(folder):
+            done.append(label)
+            walls.append(read_json(folder / "manifest.json").get("wall_time_s", 0.0))
+        elif (folder / "resume.pt").exists() or (folder / "config.json").exists():
+            partial.append(label)
+        else:
+            missing.append(label)
+    print(f"finished {len(done)}, partial {len(partial)}, not started {len(missing)}")
+    for label in partial:
+        print(f"  partial: {label}")
+    if walls and (partial or missing):
+        mean = sum(walls) / len(walls)
+        eta = mean * (len(partial) + len(missing))
+        print(f"mean wall time per run {mean / 60:.1f} min; remaining about {eta / 3600:.2f} h "
+              "on one process (divide by --jobs)")  # fmt: skip
+    return 0
+
+
+def eval_runs(plan: list, results: Path, scenes: int) -> int:
+    """Re-evaluate finished runs' final policies on ``scenes`` scenes; writes
+    ``eval_scenes<N>.json`` beside (never over) the run's own ``eval.json``."""
+    from paper_env import VectorEnv
+
+    from .evaluate import evaluate
+    from .runlog import atomic_write_json
+    from .train import load_policy, run_folder
+
+    for cfg in plan:
+        folder = run_folder(results, cfg)
+        if not is_finished(folder):
+            continue
+        dims = VectorEnv(cfg.experiment, config=cfg.scene_config()).obs_dims
+        agent = load_policy(cfg, dims, folder / "policy_final.pt")
+        out = evaluate(lambda o, a=agent: a.act(o, explore=False), cfg.scene_config(), scenes,
+                       cfg.seed)  # fmt: skip
+        atomic_write_json(folder / f"eval_scenes{scenes}.json", out)
+        print(folder, out.get("prediction", out.get("tracking")))
+    return 0
+
+
+# ----- analysis: figures, tables, verdicts (reproduce/report.py) ---------------------
+def figures(results: Path) -> int:
+    from .report import make_figures
+
+    for path in make_figures(Path(results) / "runs", Path(results)):
+        print(path)
+    return 0
+
+
+def tables(results: Path) -> int:
+    from .report import make_tables
+
+    for path in make_tables(Path(results) / "runs", Path(results)):
+        print(path)
+    return 0
+
+
+def compare(results: Path) -> int:
+    from .report import make_readme
+
+    print(make_readme(Path(results) / "runs", Path(results)))
+    return 0
+
+
+def render(results: Path) -> int:
+    from .render_figures import render_paper_scenes
+
+    for path in render_paper_scenes(Path(results)):
+        print(path)
+    return 0
+
+
+def demo(out: Path, seed: int) -> list[Path]:
+    """One random-policy episode of each paper scene, saved as PNG frames and a GIF."""
+    from paper_env import parallel_env
+    from paper_env.render import save_episode
+
+    written = []
+    for scenario in ("prediction", "tracking"):
+        env = parallel_env(scenario, render_mode="rgb_array")
+        paths = save_episode(env, out / scenario, seed=seed, stem=scenario)
+        written += [paths[0], paths[-2], paths[-1]]
+    return written
+
+
+def bench(quick: bool = False) -> int:
+    from .bench import run_bench
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    t = time.time()
+    run_bench(quick=quick)
+    print(f"(bench took {time.time() - t:.0f} s)")
+    return 0

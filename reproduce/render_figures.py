@@ -1,0 +1,108 @@
+"""Figures 4, 7 and 8: rendered scenes of trained (and untrained) policies.
+
+- Fig. 4 (prediction): the last frame of one episode under the policy (a) before
+  training, (b) at mid-training, (c) after training, plus a GIF of each episode;
+- Fig. 7 (tracking experiment 1, no mutation) and Fig. 8 (tracking experiment 2, a
+  purple agent mutates): frames at the start, middle and end of one episode under the
+  trained policy, plus GIFs.
+
+The policies come from the first finished MPT-NCE run (lowest seed) of each experiment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from paper_env import VectorEnv
+from paper_env.render import render_frame
+
+from .config import ExperimentConfig
+from .runlog import finished_runs, read_json
+from .train import load_policy
+
+SCENE_SEED = 2022
+
+
+def _episode(agent, scene_config, seed: int) -> tuple[list[np.ndarray], bool]:
+    """Frames of one greedy episode, and whether a purple agent mutated in it."""
+    env = VectorEnv(scene_config.scenario, n_worlds=1, config=scene_config, seed=seed)
+    obs = env.reset()
+    frames = [render_frame(env.scene, env.state)]
+    while True:
+        obs, _, _, trunc, _ = env.step(agent.act(obs, explore=False))
+        frames.append(render_frame(env.scene, env.state))
+        if trunc.all():
+            return frames, bool(env.state.mutated.any())
+
+
+def _panel(frames: list[np.ndarray], path: Path, labels: list[str]) -> Path:
+    h, w = frames[0].shape[:2]
+    img = Image.new("RGB", (w * len(frames), h + 30), (255, 255, 255))
+    draw = ImageDraw.Draw(img)
+    for i, (f, label) in enumerate(zip(frames, labels, strict=True)):
+        img.paste(Image.fromarray(f), (i * w, 30))
+        draw.text((i * w + 10, 8), label, fill=(0, 0, 0))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    img.save(path)
+    return path
+
+
+def _gif(frames: list[np.ndarray], path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images = [Image.fromarray(f).resize((300, 300)) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=125, loop=0)
+    return path
+
+
+def _policy_run(results: Path, experiment: str):
+    runs = [r for r in finished_runs(Path(results) / "runs") if r.experiment == experiment]
+    runs.sort(key=lambda r: (r.method != "mptnce", r.seed))
+    if not runs:
+        return None, None
+    run = runs[0]
+    stored = read_json(run.folder / "config.json")
+    stored.pop("config_hash", None)
+    return run, ExperimentConfig.from_dict(stored)
+
+
+def render_paper_scenes(results: Path) -> list[Path]:
+    out = Path(results) / "figures"
+    written: list[Path] = []
+    run, cfg = _policy_run(results, "prediction")
+    if run is not None:
+        dims = VectorEnv("prediction", config=cfg.scene_config()).obs_dims
+        last = []
+        for stage in ("start", "mid", "final"):
+            path = None if stage == "start" else run.folder / f"policy_{stage}.pt"
+            agent = load_policy(cfg, dims, path)
+            frames, _ = _episode(agent, cfg.scene_config(), SCENE_SEED)
+            written.append(_gif(frames, out / f"fig4_prediction_{stage}.gif"))
+            last.append(frames[-1])
+        labels = [f"(a) before training ({run.method}, seed {run.seed})", "(b) mid-training",
+                  "(c) after training"]  # fmt: skip
+        written.append(_panel(last, out / "fig4_prediction_scenes.png", labels))
+    run, cfg = _policy_run(results, "tracking")
+    if run is not None:
+        dims = VectorEnv("tracking", config=cfg.scene_config()).obs_dims
+        agent = load_policy(cfg, dims, run.folder / "policy_final.pt")
+        scene = cfg.scene_config()
+        off = dataclasses.replace(
+            scene, mutation=dataclasses.replace(scene.mutation, enabled=False)
+        )
+        for fig, sc, want_mutation in (("fig7", off, False), ("fig8", scene, True)):
+            frames, mutated = _episode(agent, sc, SCENE_SEED)
+            for seed in range(SCENE_SEED + 1, SCENE_SEED + 200):
+                if mutated == want_mutation or not want_mutation:
+                    break
+                frames, mutated = _episode(agent, sc, seed)
+            picks = [frames[0], frames[len(frames) // 2], frames[-1]]
+            note = "" if mutated == want_mutation else " (no mutation found in 200 scenes)"
+            labels = [f"(a) start{note}", "(b) mid-episode", "(c) end"]
+            stem = f"{fig}_tracking_{'mutation' if want_mutation else 'no_mutation'}"
+            written.append(_panel(picks, out / f"{stem}.png", labels))
+            written.append(_gif(frames, out / f"{stem}.gif"))
+    return written

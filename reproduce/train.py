@@ -1,0 +1,288 @@
+"""One training run, read like the paper's Table 2: act, store, learn, repeat for N episodes.
+
+A run lives in ``<results>/runs/<experiment>/<method>/seed<k>/`` (``reproduce/runlog.py``).
+It checkpoints every ``checkpoint_every`` episodes (``resume.pt``: learner, replay, RNG
+states, returns so far) and resumes from there after a crash or an interrupt, bit for
+bit. A finished run is skipped when asked again with the same config, and refused (never
+overwritten) when asked with a different one.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from agents import MultiAgent
+from paper_env import VectorEnv
+
+from .config import ExperimentConfig
+from .evaluate import evaluate
+from .runlog import (
+    atomic_save_npz,
+    atomic_write_bytes,
+    atomic_write_json,
+    is_finished,
+    read_json,
+    save_returns,
+)
+
+
+class RunConflict(RuntimeError):
+    """A run folder holds a different config than the one asked for."""
+
+
+def run_folder(results: Path, cfg: ExperimentConfig) -> Path:
+    return Path(results) / "runs" / cfg.experiment / cfg.method / f"seed{cfg.seed}"
+
+
+def make_agent(cfg: ExperimentConfig, obs_dims: list[int]) -> MultiAgent:
+    mptnce = cfg.mptnce if cfg.method == "mptnce" else None
+    return MultiAgent(obs_dims, 5, cfg.maddpg, mptnce, seed=cfg.seed)
+
+
+def teams_of(names: list[str]) -> list[str]:
+    return ["detection" if n.startswith("detector") else "interference" for n in names]
+
+
+def prepare(folder: Path, cfg: ExperimentConfig) -> str:
+    """Create or check the run folder; returns ``new``, ``resume`` or ``finished``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    cfg_path = folder / "config.json"
+    if cfg_path.exists():
+        stored = read_json(cfg_path)
+        if stored.get("config_hash") != cfg.hash():
+            raise RunConflict(
+                f"{folder} holds a run with config {stored.get('config_hash')}, not {cfg.hash()}; "
+                "move it away or choose another --results folder (finished runs are never "
+                "overwritten)"
+            )
+        if is_finished(folder):
+            return "finished"
+        return "resume" if (folder / "resume.pt").exists() else "new"
+    atomic_write_json(cfg_path, {**cfg.to_dict(), "config_hash": cfg.hash()})
+    return "new"
+
+
+def train(
+    cfg: ExperimentConfig, results: Path, progress: bool = True, stop_after: int | None = None
+) -> Path:
+    """Train (or resume, or skip) one run; returns its folder.
+
+    ``stop_after`` ends the process-equivalent of an interrupt after that many episodes of
+    this call (tests use it to prove that resuming gives the same result).
+    """
+    folder = run_folder(results, cfg)
+    state = prepare(folder, cfg)
+    if state == "finished":
+        return folder
+    started = time.time()
+    env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
+    env.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
+    agent = make_agent(cfg, env.obs_dims)
+    returns: list[np.ndarray] = []
+    learn_rows: list[list[float]] = []
+    evals: list[dict] = []
+    episode, wall_before = 0, 0.0
+    if state == "resume":
+        ck = torch.load(folder / "resume.pt", map_location=agent.device, weights_only=False)
+        agent.load_state_dict(ck["agent"])
+        env.rng.bit_generator.state = ck["env_rng"]
+        returns, learn_rows, evals = list(ck["returns"]), ck["learn"], ck["evals"]
+        episode, wall_before = ck["episode"], ck["wall_s"]
+    bar = _bar(cfg, episode, progress)
+    done_this_call = 0
+    while episode < cfg.episodes:
+        obs = env.reset()
+        ep_return = np.zeros((cfg.n_worlds, env.n_agents))
+        for _ in range(env.max_cycles):
+            act = agent.act(obs, explore=True)  # Table 2 (b): A_t = pi(S_t), Gumbel sample
+            next_obs, rew, term, trunc, _ = env.step(act)
+            agent.store(obs, act, rew, next_obs, term, trunc)  # (c): into D
+            stats = agent.step_learn()  # (d): every 100 transitions once D is warm
+            if stats is not None:
+                learn_rows.append(_learn_row(episode, stats))
+            ep_return += rew
+            obs = next_obs
+        returns.extend(ep_return)
+        before = episode
+        episode += cfg.n_worlds
+        done_this_call += cfg.n_worlds
+        if bar is not None:
+            bar.update(cfg.n_worlds)
+        if _crossed(before, episode, cfg.episodes // 2):
+            _save_policy(agent, folder / "policy_mid.pt")
+        if _crossed(before, episode, cfg.eval_every) and episode < cfg.episodes:
+            evals.append({"episode": episode, **_evaluate(agent, cfg, cfg.eval_episodes)})
+        if _crossed(before, episode, cfg.checkpoint_every) and episode < cfg.episodes:
+            _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
+                        wall_before + time.time() - started)  # fmt: skip
+        if stop_after is not None and done_this_call >= stop_after and episode < cfg.episodes:
+            if bar is not None:
+                bar.close()
+            _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
+                        wall_before + time.time() - started)  # fmt: skip
+            return folder
+    if bar is not None:
+        bar.close()
+    final = _evaluate(agent, cfg, cfg.final_scenes)
+    _finish(folder, cfg, agent, env, returns, learn_rows, evals, final,
+            wall_before + time.time() - started)  # fmt: skip
+    return folder
+
+
+# ----------------------------------------------------------------------------------
+def _crossed(before: int, after: int, every: int) -> bool:
+    return every > 0 and after // every > before // every
+
+
+def _bar(cfg: ExperimentConfig, start: int, progress: bool):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
+    # disable=None: no bar when the output is not a terminal (CI logs, --jobs workers)
+    return tqdm(total=cfg.episodes, initial=start, desc=label, unit="ep", leave=False, disable=None)
+
+
+def _learn_row(episode: int, stats) -> list[float]:
+    own = stats.own_critic_loss
+    return [
+        episode,
+        float(stats.critic_loss.mean()),
+        float(stats.actor_loss.mean()),
+        float(stats.q.mean()),
+        float(stats.target.mean()),
+        float("nan") if own is None else float(own.mean()),
+    ]
+
+
+def _policy(agent: MultiAgent):
+    return lambda obs: agent.act(obs, explore=False)
+
+
+def _evaluate(agent: MultiAgent, cfg: ExperimentConfig, scenes: int) -> dict:
+    # acting noise must not be consumed by evaluation, or resuming would diverge
+    return evaluate(_policy(agent), cfg.scene_config(), scenes, seed=cfg.seed)
+
+
+def _save_policy(agent: MultiAgent, path: Path) -> None:
+    """The actors only (small): enough to render and evaluate a policy."""
+    weights = {k: v.cpu() for k, v in agent.algorithm.model.state_dict().items() if "actor" in k}
+    buf = io.BytesIO()
+    torch.save(weights, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_policy(cfg: ExperimentConfig, obs_dims: list[int], path: Path | None) -> MultiAgent:
+    """A learner with the actors of ``path``; ``None`` gives the run's initial weights
+    (they follow from the seed, so no file is needed)."""
+    agent = make_agent(cfg, obs_dims)
+    if path is None:
+        return agent
+    weights = torch.load(path, map_location=agent.device, weights_only=True)
+    missing = agent.algorithm.model.load_state_dict(weights, strict=False)
+    if missing.unexpected_keys:
+        raise ValueError(f"{path} is not a policy of this config: {missing.unexpected_keys}")
+    return agent
+
+
+def _checkpoint(folder, agent, env, returns, learn_rows, evals, episode, wall_s) -> None:
+    buf = io.BytesIO()
+    torch.save(
+        {
+            "agent": agent.state_dict(),
+            "env_rng": env.rng.bit_generator.state,
+            "returns": np.asarray(returns, dtype=np.float64),
+            "learn": learn_rows,
+            "evals": evals,
+            "episode": episode,
+            "wall_s": wall_s,
+        },
+        buf,
+    )
+    atomic_write_bytes(folder / "resume.pt", buf.getvalue())
+
+
+LEARN_COLUMNS = ["episode", "critic_loss", "actor_loss", "q_mean", "target_mean", "own_critic_loss"]
+
+
+def _finish(folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s) -> None:
+    save_returns(folder, np.asarray(returns, dtype=np.float32), env.agent_names,
+                 teams_of(env.agent_names))  # fmt: skip
+    rows = np.asarray(learn_rows, dtype=np.float64).reshape(-1, len(LEARN_COLUMNS))
+    atomic_save_npz(folder / "learn.npz", columns=np.array(LEARN_COLUMNS), rows=rows)
+    atomic_write_json(folder / "eval.json", {"final": final, "periodic": evals})
+    _save_policy(agent, folder / "policy_final.pt")
+    full = agent.state_dict()
+    full.pop("replay")  # the final learner without its memory: a few MB, not committed
+    buf = io.BytesIO()
+    torch.save(full, buf)
+    atomic_write_bytes(folder / "checkpoint_final.pt", buf.getvalue())
+    atomic_write_json(folder / "manifest.json", manifest(cfg, wall_s, agent))
+    resume = folder / "resume.pt"
+    if resume.exists():
+        os.unlink(resume)
+
+
+def manifest(cfg: ExperimentConfig, wall_s: float, agent: MultiAgent) -> dict:
+    return {
+        "status": "finished",
+        "experiment": cfg.experiment,
+        "method": cfg.method,
+        "seed": cfg.seed,
+        "config_hash": cfg.hash(),
+        "episodes": cfg.episodes,
+        "learn_rounds": agent.learn_rounds,
+        "env_steps": agent.env_steps,
+        "wall_time_s": round(wall_s, 1),
+        "command": " ".join(sys.argv),
+        **provenance(str(agent.device)),
+    }
+
+
+def provenance(device: str = "cpu") -> dict:
+    def git(*args: str) -> str:
+        try:
+            out = subprocess.run(["git", *args], capture_output=True, text=True, timeout=10)
+            return out.stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+
+    import pettingzoo
+
+    return {
+        "commit": git("rev-parse", "HEAD"),
+        "dirty": bool(git("status", "--porcelain", "--untracked-files=no")),
+        "versions": {
+            "python": platform.python_version(),
+            "torch": torch.__version__,
+            "numpy": np.__version__,
+            "pettingzoo": pettingzoo.__version__,
+        },
+        "hardware": {
+            "machine": platform.machine(),
+            "processor": platform.processor() or _cpu_model(),
+            "cpus": os.cpu_count(),
+            "torch_threads": torch.get_num_threads(),
+            "device": device,
+        },
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return ""

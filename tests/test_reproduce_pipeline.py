@@ -1,0 +1,205 @@
+"""The experiment pipeline end to end: the quick protocol, resuming, and bad input."""
+
+import hashlib
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from reproduce.cli import main, main_all
+from reproduce.commands import resolve
+from reproduce.config import ExperimentConfig, quick
+from reproduce.train import RunConflict, run_folder, train
+
+pytestmark = pytest.mark.slow
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+@pytest.fixture(scope="module")
+def quick_results(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    assert main_all(["--quick", "--results", str(out)]) == 0
+    return out
+
+
+def test_quick_protocol_writes_every_figure_and_table(quick_results):
+    figures = {p.name for p in (quick_results / "figures").iterdir()}
+    for stem in ("fig5_prediction_curves", "fig6_prediction_bars", "fig9_tracking_curves",
+                 "fig10_tracking_bars"):  # fmt: skip
+        assert {f"{stem}.png", f"{stem}.pdf"} <= figures
+    for name in ("table4", "table5", "prediction_rate"):
+        for ext in ("csv", "md"):
+            assert (quick_results / "tables" / f"{name}.{ext}").stat().st_size > 0
+    for name in ("table4", "table5"):
+        df = pd.read_csv(quick_results / "tables" / f"{name}.csv", comment="#")
+        assert len(df) == 6  # 2 experiments x 3 curves
+        assert df["verdict"].notna().all() and (df["verdict"].str.len() > 0).all()
+        numeric = df.select_dtypes("number").to_numpy()
+        assert numeric.size and np.isfinite(numeric[~np.isnan(numeric)]).all()
+        assert not df.filter(like="mean").isna().any().any()
+    readme = (quick_results / "README.md").read_text()
+    assert "SMOKE RUN" in readme.upper()
+    runs = sorted((quick_results / "runs").glob("*/*/seed*/manifest.json"))
+    assert len(runs) == 8  # 2 experiments x 2 methods x 2 seeds
+    for m in runs:
+        manifest = json.loads(m.read_text())
+        assert manifest["status"] == "finished" and manifest["learn_rounds"] > 0
+        evaluation = json.loads((m.parent / "eval.json").read_text())["final"]
+        assert math.isfinite(evaluation["mean_return"]["overall"])
+
+
+def test_second_invocation_trains_nothing(quick_results, capsys):
+    before = _digest(quick_results / "runs")
+    assert main(["all", "--quick", "--results", str(quick_results)]) == 0
+    assert "8 finished, 0 to train" in capsys.readouterr().out
+    assert _digest(quick_results / "runs") == before
+
+
+def test_tables_are_byte_identical_when_regenerated(quick_results):
+    tables = quick_results / "tables"
+    before = _digest(tables)
+    assert main(["tables", "--results", str(quick_results)]) == 0
+    assert _digest(tables) == before
+
+
+def _cfg(seed=3, **over):
+    cfg = quick(ExperimentConfig(experiment="tracking", method="mptnce", seed=seed))
+    return cfg.with_overrides(over) if over else cfg
+
+
+RESULT_FILES = ("returns.npz", "eval.json", "policy_final.pt", "policy_mid.pt", "learn.npz")
+
+
+def test_interrupted_run_resumes_to_the_same_result(tmp_path):
+    cfg = _cfg()
+    whole = run_folder(train(cfg, tmp_path / "a", progress=False).parent.parent.parent.parent, cfg)
+    part = train(cfg, tmp_path / "b", progress=False, stop_after=20)
+    assert (part / "resume.pt").exists() and not (part / "manifest.json").exists()
+    train(cfg, tmp_path / "b", progress=False)
+    for name in RESULT_FILES:
+        assert (whole / name).read_bytes() == (part / name).read_bytes(), name
+
+
+def test_killed_process_resumes_to_the_same_result(tmp_path):
+    cfg_args = ["--experiment", "prediction", "--method", "maddpg", "--seed", "1", "--quick",
+                "--set", "episodes=160", "--set", "checkpoint_every=8"]  # fmt: skip
+    cmd = [sys.executable, "-m", "reproduce", "train", *cfg_args]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    subprocess.run([*cmd, "--results", str(tmp_path / "a")], check=True, env=env,
+                   capture_output=True)  # fmt: skip
+    proc = subprocess.Popen([*cmd, "--results", str(tmp_path / "b")], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    folder = tmp_path / "b" / "runs" / "prediction" / "maddpg" / "seed1"
+    deadline = time.time() + 120
+    while not (folder / "resume.pt").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    if (folder / "manifest.json").exists():
+        pytest.skip("the run finished before it could be killed")
+    subprocess.run([*cmd, "--results", str(tmp_path / "b")], check=True, env=env,
+                   capture_output=True)  # fmt: skip
+    whole = tmp_path / "a" / "runs" / "prediction" / "maddpg" / "seed1"
+    for name in RESULT_FILES:
+        assert (whole / name).read_bytes() == (folder / name).read_bytes(), name
+
+
+def test_finished_run_is_never_overwritten_by_another_config(tmp_path):
+    cfg = _cfg(seed=4)
+    folder = train(cfg, tmp_path, progress=False)
+    before = _digest(folder)
+    other = cfg.with_overrides({"mptnce": {"alpha": 0.5}})
+    with pytest.raises(RunConflict, match="never overwritten"):
+        train(other, tmp_path, progress=False)
+    assert (
+        main(
+            [
+                "train",
+                "--experiment",
+                "tracking",
+                "--method",
+                "mptnce",
+                "--seed",
+                "4",
+                "--quick",
+                "--set",
+                "mptnce.alpha=0.5",
+                "--results",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
+    assert _digest(folder) == before
+    assert train(cfg, tmp_path, progress=False) == folder  # same config: skipped
+    assert _digest(folder) == before
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "--experiment", "chase", "--method", "maddpg"], "invalid choice: 'chase'"),
+        (["train", "--experiment", "tracking", "--method", "ppo"], "invalid choice: 'ppo'"),
+        (["all", "--methods", "maddpg,ppo"], "--methods must be a comma-separated subset"),
+        (["all", "--seeds", "9-3"], "--seeds must look like"),
+    ],
+)
+def test_cli_rejects_unknown_names(argv, message, capsys):
+    with pytest.raises(SystemExit) as err:
+        main(argv)
+    assert err.value.code != 0
+    captured = capsys.readouterr()
+    assert message in captured.err + captured.out + str(err.value.code)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"episode": 10}, r"unknown config field\(s\) \['episode'\]"),
+        ({"maddpg": {"lr": 0.1}}, r"unknown MADDPGConfig key\(s\) \['lr'\]"),
+        ({"mptnce": {"alpha": 1.5}}, "mptnce.alpha must be a real number in"),
+        ({"mptnce": {"target_form": "x"}}, "mptnce.target_form must be one of"),
+        ({"env": {"arena": "torus"}}, "arena must be one of"),
+        ({"episodes": 0}, "episodes must be an integer >= 1"),
+        ({"method": "ppo"}, r"method must be one of \('maddpg', 'mptnce'\)"),
+    ],
+)
+def test_malformed_config_is_rejected_before_training(overrides, message, tmp_path):
+    with pytest.raises(ValueError, match=message):
+        resolve("prediction", "maddpg", 0, True, overrides)
+    assert not (tmp_path / "runs").exists()
+
+
+def test_malformed_set_reports_the_field(tmp_path, capsys):
+    rc = main(["train", "--experiment", "prediction", "--method", "maddpg", "--quick",
+               "--set", "maddpg.batch_size=-3", "--results", str(tmp_path)])  # fmt: skip
+    assert rc == 2 and "batch_size must be an integer >= 1" in capsys.readouterr().err
+
+
+def test_corrupted_run_folder_gives_a_clear_message(tmp_path, capsys):
+    cfg = _cfg(seed=5)
+    folder = train(cfg, tmp_path, progress=False)
+    (folder / "returns.npz").write_bytes(b"not a zip file")
+    others = {k: v for k, v in _digest(folder).items() if k != "returns.npz"}
+    assert main(["tables", "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "corrupted run file" in err and "returns.npz" in err
+    assert {k: v for k, v in _digest(folder).items() if k != "returns.npz"} == others
+    (folder / "config.json").write_text("{ broken")
+    with pytest.raises(ValueError, match="corrupted run file .*config.json"):
+        train(cfg, tmp_path, progress=False)
