@@ -91,12 +91,14 @@ def train(
     learn_rows: list[list[float]] = []
     evals: list[dict] = []
     episode, wall_before = 0, 0.0
+    started_with = provenance(str(agent.device))  # the code that starts the run
     if state == "resume":
         ck = torch.load(folder / "resume.pt", map_location=agent.device, weights_only=False)
         agent.load_state_dict(ck["agent"])
         env.rng.bit_generator.state = ck["env_rng"]
         returns, learn_rows, evals = list(ck["returns"]), ck["learn"], ck["evals"]
         episode, wall_before = ck["episode"], ck["wall_s"]
+        started_with = ck["provenance"]
     bar = _bar(cfg, episode, progress)
     done_this_call = 0
     while episode < cfg.episodes:
@@ -123,18 +125,18 @@ def train(
             evals.append({"episode": episode, **_evaluate(agent, cfg, cfg.eval_episodes)})
         if _crossed(before, episode, cfg.checkpoint_every) and episode < cfg.episodes:
             _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
-                        wall_before + time.time() - started)  # fmt: skip
+                        wall_before + time.time() - started, started_with)  # fmt: skip
         if stop_after is not None and done_this_call >= stop_after and episode < cfg.episodes:
             if bar is not None:
                 bar.close()
             _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
-                        wall_before + time.time() - started)  # fmt: skip
+                        wall_before + time.time() - started, started_with)  # fmt: skip
             return folder
     if bar is not None:
         bar.close()
     final = _evaluate(agent, cfg, cfg.final_scenes)
     _finish(folder, cfg, agent, env, returns, learn_rows, evals, final,
-            wall_before + time.time() - started)  # fmt: skip
+            wall_before + time.time() - started, started_with)  # fmt: skip
     return folder
 
 
@@ -195,10 +197,11 @@ def load_policy(cfg: ExperimentConfig, obs_dims: list[int], path: Path | None) -
     return agent
 
 
-def _checkpoint(folder, agent, env, returns, learn_rows, evals, episode, wall_s) -> None:
+def _checkpoint(folder, agent, env, returns, learn_rows, evals, episode, wall_s, prov) -> None:
     buf = io.BytesIO()
     torch.save(
         {
+            "provenance": prov,
             "agent": agent.state_dict(),
             "env_rng": env.rng.bit_generator.state,
             "returns": np.asarray(returns, dtype=np.float64),
@@ -215,7 +218,7 @@ def _checkpoint(folder, agent, env, returns, learn_rows, evals, episode, wall_s)
 LEARN_COLUMNS = ["episode", "critic_loss", "actor_loss", "q_mean", "target_mean", "own_critic_loss"]
 
 
-def _finish(folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s) -> None:
+def _finish(folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s, prov) -> None:
     save_returns(folder, np.asarray(returns, dtype=np.float32), env.agent_names,
                  teams_of(env.agent_names))  # fmt: skip
     rows = np.asarray(learn_rows, dtype=np.float64).reshape(-1, len(LEARN_COLUMNS))
@@ -227,13 +230,15 @@ def _finish(folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s) 
     buf = io.BytesIO()
     torch.save(full, buf)
     atomic_write_bytes(folder / "checkpoint_final.pt", buf.getvalue())
-    atomic_write_json(folder / "manifest.json", manifest(cfg, wall_s, agent))
+    atomic_write_json(folder / "manifest.json", manifest(cfg, wall_s, agent, prov))
     resume = folder / "resume.pt"
     if resume.exists():
         os.unlink(resume)
 
 
-def manifest(cfg: ExperimentConfig, wall_s: float, agent: MultiAgent) -> dict:
+def manifest(cfg: ExperimentConfig, wall_s: float, agent: MultiAgent, prov: dict) -> dict:
+    """``prov`` is the provenance at the run's start; a run resumed under other code says so."""
+    finished_with = provenance(str(agent.device))
     return {
         "status": "finished",
         "experiment": cfg.experiment,
@@ -245,7 +250,9 @@ def manifest(cfg: ExperimentConfig, wall_s: float, agent: MultiAgent) -> dict:
         "env_steps": agent.env_steps,
         "wall_time_s": round(wall_s, 1),
         "command": " ".join(sys.argv),
-        **provenance(str(agent.device)),
+        **prov,
+        "finished_commit": finished_with["commit"],
+        "finished_dirty": finished_with["dirty"],
     }
 
 
