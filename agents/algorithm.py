@@ -262,7 +262,9 @@ class MADDPG:
             return self._shared_first_layer(w1, b1, obs, act)
         out = torch.baddbmm(b1.unsqueeze(1), act.reshape(k, b, -1), self.model.act_rows(w1))
         for rows, x in zip(self.model.obs_rows, obs, strict=True):
-            out = torch.baddbmm(out, x.reshape(k, b, -1), rows(w1))
+            # In place: an out-of-place baddbmm first copies ``out`` ([K, B, H]) into a new
+            # tensor. Autograd allows it: baddbmm's backward never reads its ``input``.
+            out.baddbmm_(x.reshape(k, b, -1), rows(w1))
         return out
 
     def _shared_first_layer(
