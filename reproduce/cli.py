@@ -153,7 +153,7 @@ def _dispatch(args) -> int:
 
 
 def main_all(argv: list[str] | None = None) -> int:
-    """``reproduce-all``: the protocol, then figures, tables and compare."""
+    """``reproduce-all``: the protocol, then figures, tables, compare and render."""
     parser = argparse.ArgumentParser(prog="reproduce-all", description=main_all.__doc__)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--jobs", type=int, default=1)
@@ -162,9 +162,10 @@ def main_all(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     base = ["--results", str(args.results)] + (["--quick"] if args.quick else [])
     seeds = [] if args.seeds is None else ["--seeds", ",".join(map(str, args.seeds))]
-    for cmd in (["all", "--jobs", str(args.jobs), *base, *seeds], ["figures", "--results",
-                str(args.results)], ["tables", "--results", str(args.results)],
-                ["compare", "--results", str(args.results)]):  # fmt: skip
+    after = ("figures", "tables", "compare", "render")
+    commands = [["all", "--jobs", str(args.jobs), *base, *seeds]]
+    commands += [[name, "--results", str(args.results)] for name in after]
+    for cmd in commands:
         rc = main(cmd)
         if rc:
             return rc

@@ -42,6 +42,8 @@ def test_quick_protocol_writes_every_figure_and_table(quick_results):
     for stem in ("fig5_prediction_curves", "fig6_prediction_bars", "fig9_tracking_curves",
                  "fig10_tracking_bars"):  # fmt: skip
         assert {f"{stem}.png", f"{stem}.pdf"} <= figures
+    for stem in ("fig4_prediction_scenes", "fig7_tracking_no_mutation", "fig8_tracking_mutation"):
+        assert f"{stem}.png" in figures  # rendered scenes (Figs. 4, 7, 8)
     for name in ("table4", "table5", "prediction_rate"):
         for ext in ("csv", "md"):
             assert (quick_results / "tables" / f"{name}.{ext}").stat().st_size > 0
