@@ -47,7 +47,8 @@ def run_all(plan: list, results: Path, jobs: int) -> int:
 
     todo = []
     for cfg in plan:
-        if prepare(run_folder(results, cfg), cfg) != "finished":  # also refuses conflicts
+        # read-only check first: refuses conflicting configs before anything trains
+        if prepare(run_folder(results, cfg), cfg, create=False) != "finished":
             todo.append(cfg)
     print(f"protocol: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
     if not todo:
@@ -84,7 +85,7 @@ def status(plan: list, results: Path) -> int:
         if is_finished(folder):
             done.append(label)
             walls.append(read_json(folder / "manifest.json").get("wall_time_s", 0.0))
-        elif (folder / "resume.pt").exists() or (folder / "config.json").exists():
+        elif (folder / "resume.pt").exists():
             partial.append(label)
         else:
             missing.append(label)

@@ -52,9 +52,9 @@ def teams_of(names: list[str]) -> list[str]:
     return ["detection" if n.startswith("detector") else "interference" for n in names]
 
 
-def prepare(folder: Path, cfg: ExperimentConfig) -> str:
-    """Create or check the run folder; returns ``new``, ``resume`` or ``finished``."""
-    folder.mkdir(parents=True, exist_ok=True)
+def prepare(folder: Path, cfg: ExperimentConfig, create: bool = True) -> str:
+    """Check (and with ``create``, set up) the run folder; returns ``new``, ``resume`` or
+    ``finished``. Raises ``RunConflict`` if the folder holds another config."""
     cfg_path = folder / "config.json"
     if cfg_path.exists():
         stored = read_json(cfg_path)
@@ -67,7 +67,8 @@ def prepare(folder: Path, cfg: ExperimentConfig) -> str:
         if is_finished(folder):
             return "finished"
         return "resume" if (folder / "resume.pt").exists() else "new"
-    atomic_write_json(cfg_path, {**cfg.to_dict(), "config_hash": cfg.hash()})
+    if create:
+        atomic_write_json(cfg_path, {**cfg.to_dict(), "config_hash": cfg.hash()})
     return "new"
 
 
