@@ -205,3 +205,11 @@ def test_corrupted_run_folder_gives_a_clear_message(tmp_path, capsys):
     (folder / "config.json").write_text("{ broken")
     with pytest.raises(ValueError, match="corrupted run file .*config.json"):
         train(cfg, tmp_path, progress=False)
+
+
+def test_demo_writes_frames_and_gifs(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path), "--seed", "3"]) == 0
+    for scene in ("prediction", "tracking"):
+        assert (tmp_path / scene / f"{scene}.gif").stat().st_size > 0
+        assert len(list((tmp_path / scene).glob("*.png"))) == 26  # reset + 25 steps
+    assert str(tmp_path) in capsys.readouterr().out
