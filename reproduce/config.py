@@ -65,6 +65,10 @@ class ExperimentConfig:
         _int("seed", self.seed, 0)
         _int("episodes", self.episodes, 1)
         _int("n_worlds", self.n_worlds, 1)
+        if self.episodes % self.n_worlds:
+            raise ValueError(
+                f"episodes ({self.episodes}) must be a multiple of n_worlds ({self.n_worlds})"
+            )
         for name in ("window", "eval_every", "eval_episodes", "final_scenes", "checkpoint_every"):
             _int(name, getattr(self, name), 1)
         if not isinstance(self.quick, bool):

@@ -178,6 +178,7 @@ def test_cli_rejects_unknown_names(argv, message, capsys):
         ({"mptnce": {"target_form": "x"}}, "mptnce.target_form must be one of"),
         ({"env": {"arena": "torus"}}, "arena must be one of"),
         ({"episodes": 0}, "episodes must be an integer >= 1"),
+        ({"episodes": 10, "n_worlds": 4}, r"episodes \(10\) must be a multiple of n_worlds"),
         ({"method": "ppo"}, r"method must be one of \('maddpg', 'mptnce'\)"),
     ],
 )
@@ -213,3 +214,12 @@ def test_demo_writes_frames_and_gifs(tmp_path, capsys):
         assert (tmp_path / scene / f"{scene}.gif").stat().st_size > 0
         assert len(list((tmp_path / scene).glob("*.png"))) == 26  # reset + 25 steps
     assert str(tmp_path) in capsys.readouterr().out
+
+
+def test_several_worlds_keep_the_episode_count_and_learn_cadence(tmp_path):
+    one = train(_cfg(seed=6), tmp_path / "one", progress=False)
+    four = train(_cfg(seed=6, n_worlds=4), tmp_path / "four", progress=False)
+    with np.load(one / "returns.npz") as a, np.load(four / "returns.npz") as b:
+        assert a["returns"].shape == b["returns"].shape == (48, 7)
+    rounds = [json.loads((f / "manifest.json").read_text())["learn_rounds"] for f in (one, four)]
+    assert rounds[0] == rounds[1] > 0  # one round per learn_every transitions, over all worlds
