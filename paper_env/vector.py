@@ -168,6 +168,8 @@ class VectorEnv:
             "vel": (self.n_worlds, e, 2),
             "radius": (self.n_worlds, e),
             "accel": (self.n_worlds, self.n_agents),
+            "comm": (self.n_worlds, self.n_agents, self.scene.dim_c),
+            "mutated": (self.n_worlds, self.n_agents),
         }
         for name, shape in expected.items():
             got = getattr(state, name).shape

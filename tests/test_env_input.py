@@ -146,3 +146,13 @@ def test_config_round_trip():
     cfg = make_config("tracking", {"mutation": {"growth": 3.0}, "accel_range": [3.5, 4.5]})
     assert cfg.mutation.growth == 3.0 and cfg.accel_range == (3.5, 4.5)
     assert type(cfg).from_dict(cfg.to_dict()) == cfg
+
+
+def test_set_state_rejects_wrong_shapes():
+    env = VectorEnv("tracking", n_worlds=2, seed=0)
+    env.reset()
+    for name in ("pos", "radius", "comm", "mutated"):
+        bad = env.state.copy()
+        setattr(bad, name, getattr(bad, name)[:1])
+        with pytest.raises(ValueError, match=f"state.{name} must have shape"):
+            env.set_state(bad)

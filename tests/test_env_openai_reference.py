@@ -22,27 +22,13 @@ import numpy as np
 import pytest
 
 from paper_env import VectorEnv
+from tests.reference.actions import push, unit
 from tests.reference.mpe_openai_core import confine, from_scene, is_collision
 
 STEPS = 120
 ATOL = 1e-9
 N_WORLDS = 3
 RESYNC = (1,)  # the chaotic pile-up: compared one step at a time from the same state
-
-
-def _move(direction: np.ndarray, noise: np.ndarray) -> np.ndarray:
-    """openai-sign 5-vector that pushes along ``direction`` (u = (a1 - a2, a3 - a4))."""
-    a = np.full(5, 0.5) + noise
-    a[1] += 0.5 * direction[0]
-    a[2] -= 0.5 * direction[0]
-    a[3] += 0.5 * direction[1]
-    a[4] -= 0.5 * direction[1]
-    return np.clip(a, 0.0, 1.0)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else v
 
 
 def _pile_up(env: VectorEnv, state, w: int, rng: np.random.Generator) -> None:
@@ -85,12 +71,12 @@ def _policy(env: VectorEnv, pos: np.ndarray, w: int, rng: np.random.Generator) -
     for i in range(a):
         if w == 1 and i in s.det:
             tgt = s.tgt[np.argmin(np.linalg.norm(pos[s.tgt] - pos[i], axis=1))]
-            direction = _unit(pos[tgt] - pos[i])
+            direction = unit(pos[tgt] - pos[i])
         elif w == 1:
-            direction = _unit(pos[s.obstacles[i % len(s.obstacles)]] - pos[i])
+            direction = unit(pos[s.obstacles[i % len(s.obstacles)]] - pos[i])
         else:
             direction = np.sign(pos[i]) * (1.0 if rng.random() < 0.8 else -1.0)
-        out[i] = _move(direction, noise[i])
+        out[i] = push(direction, noise[i], "openai")
     return out
 
 

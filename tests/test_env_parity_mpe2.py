@@ -33,6 +33,7 @@ import pytest
 from mpe2 import simple_tag_v3, simple_world_comm_v3
 
 from paper_env import VectorEnv
+from tests.reference.actions import push, unit
 
 STEPS = 120
 ATOL = 1e-6
@@ -107,21 +108,6 @@ def _place(raw, scenario: str, rng: np.random.Generator) -> None:
         a.state.p_vel = rng.normal(0, 0.3, 2)
 
 
-def _move(direction: np.ndarray, noise: np.ndarray) -> np.ndarray:
-    """Farama-sign 5-vector pushing along ``direction`` (u = (a2 - a1, a4 - a3))."""
-    a = np.full(5, 0.5) + noise
-    a[2] += 0.5 * direction[0]
-    a[1] -= 0.5 * direction[0]
-    a[4] += 0.5 * direction[1]
-    a[3] -= 0.5 * direction[1]
-    return np.clip(a, 0.0, 1.0)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v)
-    return v / n if n > 0 else v
-
-
 def _quantize(a: np.ndarray) -> np.ndarray:
     """float32 multiples of 2**-12 in [0, 1].
 
@@ -147,12 +133,12 @@ def _actions(raw, scenario: str, setup: str, rng: np.random.Generator) -> dict:
         noise = rng.normal(0, 0.2, 5)
         if agent.adversary:
             prey = min(good, key=lambda g: np.linalg.norm(g.state.p_pos - agent.state.p_pos))
-            move = _move(_unit(prey.state.p_pos - agent.state.p_pos), noise)
+            move = push(unit(prey.state.p_pos - agent.state.p_pos), noise, "farama")
         elif scenario == "simple_tag":
-            move = _move(_unit(world.landmarks[0].state.p_pos - agent.state.p_pos), noise)
+            move = push(unit(world.landmarks[0].state.p_pos - agent.state.p_pos), noise, "farama")
         else:  # wander around inside its forest, sometimes out of it
             home = world.forests[good.index(agent) % 2].state.p_pos
-            move = _move(_unit(home - agent.state.p_pos), 2.5 * noise)
+            move = push(unit(home - agent.state.p_pos), 2.5 * noise, "farama")
         extra = raw.action_space(agent.name).shape[0] - 5
         full = np.concatenate([move, rng.random(extra)]) if extra else move
         out[agent.name] = _quantize(full)

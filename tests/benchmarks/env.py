@@ -52,25 +52,34 @@ def _median_times(loops: dict, reps: int) -> dict:
 
 
 # ----- the loops ------------------------------------------------------------------------
+def _cycling(reset, step, pool):
+    """A loop of ``steps`` env steps over the action ``pool``, resetting every episode."""
+
+    def run(steps: int) -> None:
+        reset()
+        for k in range(steps):
+            if k and k % EPISODE == 0:
+                reset()
+            step(pool[k % EPISODE])
+
+    return run
+
+
+def _dict_pool(env, rng: np.random.Generator) -> list[dict]:
+    """One episode of random dict actions, drawn before timing."""
+    return [
+        {a: rng.random(env.action_space(a).shape).astype(np.float32) for a in env.possible_agents}
+        for _ in range(EPISODE)
+    ]
+
+
 def mpe2_loop(seed: int = 0):
     from mpe2 import simple_world_comm_v3
 
     env = simple_world_comm_v3.parallel_env(continuous_actions=True, max_cycles=EPISODE, **MPE2_KW)
     env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    pool = [
-        {a: rng.random(env.action_space(a).shape).astype(np.float32) for a in env.possible_agents}
-        for _ in range(EPISODE)
-    ]
-
-    def run(steps: int) -> None:
-        env.reset()
-        for k in range(steps):
-            if k and k % EPISODE == 0:
-                env.reset()
-            env.step(pool[k % EPISODE])
-
-    return run, len(env.possible_agents)
+    pool = _dict_pool(env, np.random.default_rng(seed))
+    return _cycling(env.reset, env.step, pool), len(env.possible_agents)
 
 
 def reference_loop(seed: int = 0):
@@ -101,39 +110,16 @@ def reference_loop(seed: int = 0):
 
 def vector_loop(n_worlds: int, seed: int = 0):
     env = VectorEnv("prediction", n_worlds=n_worlds, seed=seed)
-    rng = np.random.default_rng(seed)
-    pool = rng.random((EPISODE, n_worlds, env.n_agents, 5))
-
-    def run(steps: int) -> None:
-        env.reset()
-        for k in range(steps):
-            if k and k % EPISODE == 0:
-                env.reset()
-            env.step(pool[k % EPISODE])
-
-    return run
+    pool = np.random.default_rng(seed).random((EPISODE, n_worlds, env.n_agents, 5))
+    return _cycling(env.reset, env.step, pool)
 
 
 def parallel_loop(seed: int = 0):
     env = SceneParallelEnv("prediction")
     env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    pool = [
-        {a: rng.random(env.action_space(a).shape).astype(np.float32) for a in env.possible_agents}
-        for _ in range(EPISODE)
-    ]
-
-    def run(steps: int) -> None:
-        env.reset()
-        for k in range(steps):
-            if k and k % EPISODE == 0:
-                env.reset()
-            env.step(pool[k % EPISODE])
-
-    return run
+    return _cycling(env.reset, env.step, _dict_pool(env, np.random.default_rng(seed)))
 
 
-# ----- report ---------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=7, help="timed repetitions (median taken)")
