@@ -122,28 +122,13 @@ class MultiAgent:
                 raise ValueError(f"{name}[{i}] has {shape[0]} worlds, {name}[0] has {e}")
         return e
 
-    def _group_obs(self, obs_list: Sequence[np.ndarray], name: str) -> list[torch.Tensor]:
-        """Per group, the members' ``[E, d]`` arrays as one ``[E, G_g, d]`` float32 tensor."""
-        self._check_obs(obs_list, name)
-        out = []
-        for g in self.layout.groups:
-            arr = np.stack([obs_list[i] for i in g.members], axis=1).astype(np.float32, copy=False)
-            out.append(torch.from_numpy(arr).to(self.device))
-        return out
-
-    def _per_agent(
-        self, x: np.ndarray, name: str, trailing: tuple[int, ...], e: int
-    ) -> torch.Tensor:
-        """An ``[E, N, *trailing]`` array in agent order -> float32 tensor in position order."""
-        expected = (e, self.layout.n_agents, *trailing)
+    @staticmethod
+    def _check_shape(x: np.ndarray, name: str, expected: tuple[int, ...]) -> None:
         shape = getattr(x, "shape", None)
         if shape is None or tuple(shape) != expected:
-            axes = "[envs, agents, act_dim]" if trailing else "[envs, agents]"
+            axes = "[envs, agents, act_dim]" if len(expected) == 3 else "[envs, agents]"
             got = None if shape is None else tuple(shape)
             raise ValueError(f"{name} must have shape {list(expected)} {axes}, got {got}")
-        if self._to_position is not None:
-            x = x[:, self._to_position]
-        return torch.from_numpy(np.asarray(x, dtype=np.float32)).to(self.device)
 
     # ----------------------------------------------------------------- acting ----------
     def act(self, obs_list: Sequence[np.ndarray], explore: bool = True) -> np.ndarray:
@@ -180,18 +165,19 @@ class MultiAgent:
         also at an episode's end, never the reset ones), ``terminated [E, N]`` bool and
         optionally ``truncated [E, N]`` bool. D15: truncation counts as terminal only with
         ``truncation_as_done=True``."""
-        obs = self._group_obs(obs_list, "obs_list")
-        next_obs = self._group_obs(next_obs_list, "next_obs_list")
-        e = obs[0].shape[0]
-        act = self._per_agent(actions, "actions", (self.layout.act_dim,), e)
-        rew = self._per_agent(rewards, "rewards", (), e)
+        e = self._check_obs(obs_list, "obs_list")
+        if self._check_obs(next_obs_list, "next_obs_list") != e:
+            raise ValueError(f"next_obs_list has another number of worlds than obs_list ({e})")
+        self._check_shape(actions, "actions", (e, self.layout.n_agents, self.layout.act_dim))
+        self._check_shape(rewards, "rewards", (e, self.layout.n_agents))
+        self._check_shape(terminated, "terminated", (e, self.layout.n_agents))
         done = np.asarray(terminated, dtype=bool)
         if truncated is not None and self.config.truncation_as_done:
             truncated = np.asarray(truncated, dtype=bool)
             if truncated.shape != done.shape:
                 raise ValueError(f"truncated has shape {truncated.shape}, terminated {done.shape}")
             done = done | truncated
-        self.replay.add(obs, act, rew, next_obs, self._per_agent(done, "terminated", (), e))
+        self.replay.add_arrays(list(obs_list), actions, rewards, list(next_obs_list), done)
         self.env_steps += e
 
     # ----------------------------------------------------------------- learning --------

@@ -44,6 +44,9 @@ class JointReplay:
         self.act = zeros(n, a)
         self.rew = zeros(n)
         self.done = zeros(n)
+        # CPU: numpy views of the same storage, so one env step is written with a few
+        # slice assignments instead of tensor conversions and index_copy_ (µs per step).
+        self._views = [x.numpy() for x in self._arrays()] if device.type == "cpu" else None
         self.ptr = 0
         """Row the next transition is written to."""
         self.size = 0
@@ -77,6 +80,57 @@ class JointReplay:
             dst.index_copy_(0, rows, src.to(dst.dtype))
         self.ptr = (self.ptr + e) % self.capacity
         self.size = min(self.size + e, self.capacity)
+
+    def add_arrays(
+        self,
+        obs_list: list[np.ndarray],
+        act: np.ndarray,
+        rew: np.ndarray,
+        next_obs_list: list[np.ndarray],
+        done: np.ndarray,
+    ) -> None:
+        """``add`` from numpy, in agent order: ``obs_list[i] [E, d_i]``, ``act [E, N, A]``,
+        ``rew [E, N]``, ``next_obs_list``, ``done [E, N]`` (shapes already checked). On the
+        CPU the rows are written in place (same float32 values as ``add``)."""
+        e = act.shape[0]
+        if self._views is None or e > self.capacity or self.ptr + e > self.capacity:
+            self.add(*self._as_tensors(obs_list, act, rew, next_obs_list, done))
+            return
+        rows = slice(self.ptr, self.ptr + e)
+        order = self.layout.order
+        n_groups = len(self.layout.groups)
+        for g, group in enumerate(self.layout.groups):
+            obs_v, next_v = self._views[g], self._views[n_groups + g]
+            for j, i in enumerate(group.members):
+                obs_v[rows, j] = obs_list[i]
+                next_v[rows, j] = next_obs_list[i]
+        for view, x in zip(self._views[2 * n_groups :], (act, rew, done), strict=True):
+            view[rows] = x if self.layout.identity_order else x[:, order]
+        self.ptr = (self.ptr + e) % self.capacity
+        self.size = min(self.size + e, self.capacity)
+
+    def _as_tensors(self, obs_list, act, rew, next_obs_list, done):
+        """``add_arrays``' numpy inputs as ``add``'s tensors (groups stacked, position order)."""
+
+        def grouped(xs):
+            return [
+                torch.from_numpy(
+                    np.stack([xs[i] for i in g.members], axis=1).astype(np.float32)
+                ).to(self.device)
+                for g in self.layout.groups
+            ]
+
+        def positions(x):
+            x = x if self.layout.identity_order else x[:, list(self.layout.order)]
+            return torch.from_numpy(np.asarray(x, dtype=np.float32)).to(self.device)
+
+        return (
+            grouped(obs_list),
+            positions(act),
+            positions(rew),
+            grouped(next_obs_list),
+            positions(done),
+        )
 
     def sample_indices(self, n_sets: int, batch_size: int) -> np.ndarray:
         """``[n_sets, batch_size]`` uniform row indices with replacement (PARL's ``make_index``),

@@ -52,7 +52,7 @@ class ExperimentConfig:
     """Episodes of each periodic evaluation."""
     final_scenes: int = 1000
     """D24: scenes of the final prediction-rate / tracking evaluation."""
-    checkpoint_every: int = 2500
+    checkpoint_every: int = 5000
     """Episodes between checkpoints (a crash loses at most this much of one run)."""
     quick: bool = False
     """Marks a ``--quick`` smoke configuration: its numbers check the pipeline only."""

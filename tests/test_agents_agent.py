@@ -166,6 +166,24 @@ def test_replay_is_a_ring_buffer_and_gathers_exact_rows() -> None:
     assert rows
 
 
+def test_storing_worlds_together_equals_storing_them_one_by_one() -> None:
+    """4 worlds per call (the tensor path when a call wraps the ring, in place otherwise)
+    leave the same rows as one world per call (always in place)."""
+    cfg = MADDPGConfig(hidden=8, buffer_size=10, learn_start=0)
+    together, alone = MultiAgent([2, 3, 2], 5, cfg), MultiAgent([2, 3, 2], 5, cfg)
+    rng = np.random.default_rng(7)
+    for _ in range(4):  # 16 rows into 10: the third call wraps, the fourth does not
+        obs, act, rew, nxt, done = random_step(together, rng, worlds=4)
+        done = rng.random(done.shape) < 0.5
+        together.store(obs, act, rew, nxt, done)
+        for w in range(4):
+            one = slice(w, w + 1)
+            alone.store([o[one] for o in obs], act[one], rew[one], [x[one] for x in nxt], done[one])
+    assert together.replay.ptr == alone.replay.ptr == 6
+    for a, b in zip(together.replay._arrays(), alone.replay._arrays(), strict=True):
+        assert torch.equal(a, b)
+
+
 def test_d15_truncation_bootstraps_unless_asked() -> None:
     rng = np.random.default_rng(4)
     for as_done, expected in ((False, 0.0), (True, 1.0)):
