@@ -17,6 +17,7 @@ import pandas as pd
 from . import metrics
 from .figures import FIGURE_NAMES, write_figures
 from .paper_numbers import PAPER_DIR, paper_claims
+from .run_table import run_table, wall_time_summary
 from .runlog import RunLog, atomic_write_bytes, finished_runs, read_json
 from .tables import METHOD_LABEL, METHODS, TABLE_FILES, compute_tables, write_tables
 
@@ -72,6 +73,27 @@ def _provenance(runs: Sequence[RunLog]) -> tuple[str, bool, bool]:
     head = "| experiment | method | seeds | episodes per run | window | --quick |\n"
     head += "|---|---|---|---|---|---|\n"
     return head + "\n".join(rows) + "\n", quick, short
+
+
+def _wall_times(runs: Sequence[RunLog]) -> str:
+    """Markdown: wall time per run, by experiment and method (from the manifests)."""
+    df = wall_time_summary(run_table(runs))
+    if df.empty:
+        return ""
+    lines = [
+        "Wall time per run (training, checkpoints and evaluations; one torch thread each; "
+        "see [runs.csv](tables/runs.csv) for the machine and how many ran side by side):",
+        "",
+        "| experiment | method | runs | mean | min | max | sum |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for _, r in df.iterrows():
+        cells = [f"{r[k] / 60:.1f} min" for k in ("mean_s", "min_s", "max_s")]
+        lines.append(
+            f"| {r['experiment']} | {METHOD_LABEL[r['method']]} | {int(r['runs'])} | "
+            f"{' | '.join(cells)} | {r['total_s'] / 3600:.2f} h |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def _num(x: Any, digits: int = 2) -> str:
@@ -151,6 +173,7 @@ def write_results_readme(
         "## Where the numbers come from",
         "",
         prov,
+        _wall_times(runs),
         "## Headline claims (abstract, Sections 4.2-4.4, conclusions)",
         "",
         "| claim | paper | ours | verdict | evidence |",
@@ -225,6 +248,8 @@ def write_results_readme(
         "- [tables/prediction_rate.md](tables/prediction_rate.md), "
         "[tables/prediction_rate.csv](tables/prediction_rate.csv)",
         "- [tables/seed_metrics.csv](tables/seed_metrics.csv): per-seed values (D21-D23)",
+        "- [tables/runs.csv](tables/runs.csv): every run's commit, command, machine and "
+        "wall time (from its manifest)",
         "- [paper/](paper/README.md): the paper's numbers, transcribed",
     ]
     for stem in FIGURE_NAMES.values():

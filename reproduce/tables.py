@@ -19,6 +19,7 @@ import pandas as pd
 
 from . import metrics, stats
 from .paper_numbers import PAPER_DIR, PaperRow, paper_table
+from .run_table import run_table
 from .runlog import RunLog, atomic_write_bytes
 
 METHODS = ("maddpg", "mptnce")
@@ -357,6 +358,7 @@ TABLE_FILES = (
     "prediction_rate.csv",
     "prediction_rate.md",
     "seed_metrics.csv",
+    "runs.csv",
 )
 """What ``write_tables`` writes, in order."""
 
@@ -398,4 +400,6 @@ def write_tables(
     atomic_write_bytes(out_dir / "prediction_rate.md", prediction_markdown(pr).encode())
     sm_comment = ("Per-seed values behind table4/table5 (D21-D23).",)
     atomic_write_bytes(out_dir / "seed_metrics.csv", _csv_bytes(sm, sm_comment))
+    runs_comment = ("One row per finished run, from its manifest.json (wall time in seconds).",)
+    atomic_write_bytes(out_dir / "runs.csv", _csv_bytes(run_table(runs), runs_comment))
     return frames

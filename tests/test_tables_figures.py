@@ -108,7 +108,15 @@ def write_runs(root: Path, design: dict, seeds=range(SEEDS), only=None, quick=Fa
             atomic_write_json(folder / "config.json", {**cfg, "window": WINDOW})
             atomic_write_json(folder / "eval.json", run.evaluation)
             command = ["reproduce", "train", "--quick"] if quick else ["reproduce", "train"]
-            atomic_write_json(folder / "manifest.json", {"status": "finished", "command": command})
+            manifest = {
+                "status": "finished",
+                "command": command,
+                "episodes": EPISODES,
+                "wall_time_s": 600.0 + 10 * seed,
+                "commit": "0123456789abcdef",
+                "hardware": {"torch_threads": 1, "cpus": 2, "device": "cpu"},
+            }
+            atomic_write_json(folder / "manifest.json", manifest)
     return root
 
 
@@ -274,6 +282,18 @@ def test_cli_entry_points_write_the_same_tables_and_link_only_drawn_figures(bett
     assert sum(p.suffix in (".png", ".pdf") for p in drawn) == 8 and all(p.exists() for p in drawn)
     readme = make_readme(tmp / "runs", results, paper_dir=paper).read_text()
     assert "not drawn yet" not in readme and "](figures/fig10_tracking_bars.pdf)" in readme
+
+
+def test_runs_table_and_wall_times_come_from_the_manifests(better):
+    tmp, _, _ = better
+    df = pd.read_csv(tmp / "a" / "results" / "tables" / "runs.csv", comment="#")
+    assert len(df) == 4 * SEEDS
+    assert list(df["seed"][:SEEDS]) == list(range(SEEDS))  # sorted: prediction maddpg first
+    assert list(df["wall_time_s"][:SEEDS]) == [600.0 + 10 * s for s in range(SEEDS)]
+    assert set(df["commit"]) == {"0123456789ab"} and set(df["torch_threads"]) == {1}
+    readme = (tmp / "a" / "results" / "README.md").read_text()
+    # 10 runs of 600..690 s: mean 645 s = 10.8 min, min 10.0, max 11.5, sum 6450 s = 1.79 h
+    assert "| prediction | MADDPG | 10 | 10.8 min | 10.0 min | 11.5 min | 1.79 h |" in readme
 
 
 def test_mptnce_worse_is_not_reproduced(tmp_path):
