@@ -8,12 +8,12 @@ OUT ?= out
 JOBS ?= 2
 RESULTS ?= results
 
-.PHONY: setup run quick reproduce figures demo test lint format bench bench-env bench-agents clean
+.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON_BIN) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -36,6 +36,10 @@ figures: $(STAMP)
 	$(VENV)/bin/reproduce tables --results $(RESULTS)
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
+
+## regenerate from the committed run logs and fail if any table or the verdicts changed
+verify-results: figures
+	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo

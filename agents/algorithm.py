@@ -457,9 +457,16 @@ class MPTNCE(MADDPG):
     def learn(self, batch: Batch, noise: Noise, target_q: Tensor | None = None) -> LearnStats:
         if target_q is not None:
             raise ValueError("MPTNCE computes its own Eq. 7 target: target_q must be None")
+        self._check_noise(noise)
+        return super().learn(batch, noise)
+
+    def compute_gradients(self, batch: Batch, noise: Noise) -> tuple[LearnStats, dict[str, Tensor]]:
+        self._check_noise(noise)
+        return super().compute_gradients(batch, noise)
+
+    def _check_noise(self, noise: Noise) -> None:
         if self.mptnce.policy_lookahead == "lookahead" and noise.lookahead is None:
             raise ValueError("policy_lookahead='lookahead' needs Noise.lookahead uniforms")
-        return super().learn(batch, noise)
 
     # ----------------------------------------------------------- Eq. 7 -----------------
     def critic_target(self, ctx: LearnContext) -> Tensor:

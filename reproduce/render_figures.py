@@ -51,6 +51,10 @@ def _panel(frames: list[np.ndarray], path: Path, labels: list[str]) -> Path:
     return path
 
 
+STAGES = ("mid", "final")
+"""Saved policies rendered after the untrained start (``policy_<stage>.pt``)."""
+
+
 def _gif(frames: list[np.ndarray], path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(f).resize((300, 300)) for f in frames]
@@ -59,11 +63,20 @@ def _gif(frames: list[np.ndarray], path: Path) -> Path:
 
 
 def _policy_run(results: Path, experiment: str):
+    """The finished run whose actors are rendered: MPT-NCE before MADDPG, lowest seed first,
+    among runs that still hold their policy files (a clone holds seed 0's only)."""
     runs = [r for r in finished_runs(Path(results) / "runs") if r.experiment == experiment]
-    runs.sort(key=lambda r: (r.method != "mptnce", r.seed))
     if not runs:
         return None, None
-    run = runs[0]
+    runs.sort(key=lambda r: (r.method != "mptnce", r.seed))
+    have = [r for r in runs if all((r.folder / f"policy_{s}.pt").exists() for s in STAGES)]
+    if not have:
+        raise ValueError(
+            f"no finished {experiment} run under {results}/runs holds policy_mid.pt and "
+            f"policy_final.pt (only seed 0's are committed); rerun seed {runs[0].seed} to "
+            "regenerate them"
+        )
+    run = have[0]
     stored = read_json(run.folder / "config.json")
     stored.pop("config_hash", None)
     return run, ExperimentConfig.from_dict(stored)
@@ -76,7 +89,7 @@ def render_paper_scenes(results: Path) -> list[Path]:
     if run is not None:
         dims = VectorEnv("prediction", config=cfg.scene_config()).obs_dims
         last = []
-        for stage in ("start", "mid", "final"):
+        for stage in ("start", *STAGES):
             path = None if stage == "start" else run.folder / f"policy_{stage}.pt"
             agent = load_policy(cfg, dims, path)
             frames, _ = _episode(agent, cfg.scene_config(), SCENE_SEED)

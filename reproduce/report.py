@@ -31,11 +31,34 @@ HEADLINE = (
     ("tracking_ability_25_85", "table4", "tracking", "overall"),
 )
 FIGURE_CLAIMS = (
-    ("fig5_curves", FIGURE_NAMES[("prediction", "curves")], "prediction"),
-    ("fig6_bars", FIGURE_NAMES[("prediction", "bars")], "prediction"),
-    ("fig9_curves", FIGURE_NAMES[("tracking", "curves")], "tracking"),
-    ("fig10_bars", FIGURE_NAMES[("tracking", "bars")], "tracking"),
+    # claim id, figure file stem, experiment, curves whose Table 4/5 rows it rests on
+    ("fig5_curves", FIGURE_NAMES[("prediction", "curves")], "prediction", metrics.CURVES),
+    ("fig6_bars", FIGURE_NAMES[("prediction", "bars")], "prediction", ("overall",)),
+    ("fig9_curves", FIGURE_NAMES[("tracking", "curves")], "tracking", metrics.CURVES),
+    ("fig10_bars", FIGURE_NAMES[("tracking", "bars")], "tracking", ("overall",)),
 )
+FIGURE_RULES = (
+    "Figure verdicts combine the Table 4 and 5 verdicts of the rows each figure rests on "
+    "(Figs. 5 and 9: all three curves of their experiment; Figs. 6 and 10: the overall "
+    "rows), taking the first that applies: missing if any row is missing; not reproduced "
+    "if any row is not reproduced, or (Figs. 5 and 9, whose claim includes 'every curve "
+    "becomes steady') if any seed of either method has a curve that never became stable "
+    "(D22); inconclusive if any row is inconclusive; direction only if any row is "
+    "direction only; reproduced if every row is reproduced."
+)
+CURVE_FIGURES = ("fig5_curves", "fig9_curves")
+
+
+def figure_verdict(verdicts: Sequence[str], never_stable: int, curves_claim: bool) -> str:
+    """A figure's verdict from its rows' verdicts under ``FIGURE_RULES``."""
+    if "missing" in verdicts:
+        return "missing"
+    if "not reproduced" in verdicts or (curves_claim and never_stable > 0):
+        return "not reproduced"
+    for v in ("inconclusive", "direction only"):
+        if v in verdicts:
+            return v
+    return "reproduced"
 
 
 def _run_info(run: RunLog) -> dict[str, Any]:
@@ -81,8 +104,9 @@ def _wall_times(runs: Sequence[RunLog]) -> str:
     if df.empty:
         return ""
     lines = [
-        "Wall time per run (training, checkpoints and evaluations; one torch thread each; "
-        "see [runs.csv](tables/runs.csv) for the machine and how many ran side by side):",
+        "Wall time per run (training, checkpoints and evaluations; one torch thread each). "
+        "[runs.csv](tables/runs.csv) gives each run's command (`reproduce all --jobs N` ran "
+        "N side by side), machine, start and finish time:",
         "",
         "| experiment | method | runs | mean | min | max | sum |",
         "|---|---|---|---|---|---|---|",
@@ -187,7 +211,8 @@ def write_results_readme(
         if r["paper_pct_text"] != r["paper_pct"]:
             paper += f" (text: {_num(r['paper_pct_text'])}%)"
         link = f"[{name} {experiment} {curve}](tables/{name}.md)"
-        out.append(f"| {c.claim} | {paper} | {_pct_cell(r)} | **{r['verdict']}** | {link} |")
+        verdict = f"**{r['verdict']}** ({r['direction']})"
+        out.append(f"| {c.claim} | {paper} | {_pct_cell(r)} | {verdict} | {link} |")
     for name, title in (
         ("table4", "Table 4 (stable reward values)"),
         ("table5", "Table 5 (stable training times)"),
@@ -200,27 +225,37 @@ def write_results_readme(
             f"Full table with means, IQMs and intervals: [{name}.md](tables/{name}.md), "
             f"[{name}.csv](tables/{name}.csv).",
             "",
-            "| experiment | curve | paper % | our % [95% CI] | P(MPT-NCE better) | verdict |",
-            "|---|---|---|---|---|---|",
+            "| experiment | curve | paper % | our % [95% CI] | P(MPT-NCE better) | verdict | "
+            "direction |",
+            "|---|---|---|---|---|---|---|",
         ]
         for _, r in df.iterrows():
             out.append(
                 f"| {r['experiment']} | {r['curve']} | {_num(r['paper_pct'])}% | "
-                f"{_pct_cell(r)} | {_num(r['prob_improvement'])} | **{r['verdict']}** |"
+                f"{_pct_cell(r)} | {_num(r['prob_improvement'])} | **{r['verdict']}** | "
+                f"{r['direction']} |"
             )
     out += [
         "",
         "## Figures",
         "",
-        "| figure | the paper's claim | verdicts of the rows it rests on | files |",
-        "|---|---|---|---|",
+        FIGURE_RULES,
+        "",
+        "| figure | the paper's claim | rows it rests on | verdict | files |",
+        "|---|---|---|---|---|",
     ]
-    for claim_id, stem, experiment in FIGURE_CLAIMS:
-        rows = []
-        for name in ("table4", "table5"):
+    for claim_id, stem, experiment, curves in FIGURE_CLAIMS:
+        rows, verdicts = [], []
+        for name in ("table5", "table4"):
             df = frames[name]
-            for _, r in df[df["experiment"] == experiment].iterrows():
+            for _, r in df[(df["experiment"] == experiment) & df["curve"].isin(curves)].iterrows():
                 rows.append(f"{name} {r['curve']}: {r['verdict']}")
+                verdicts.append(r["verdict"])
+        times = frames["table5"][frames["table5"]["experiment"] == experiment]
+        never = int(sum(times[f"{m}_unstable"].sum() for m in METHODS))
+        curves_claim = claim_id in CURVE_FIGURES
+        if curves_claim:
+            rows.append(f"seed-curves never stable: {never}")
         files = (figures or {}).get(stem, [])
         has_runs = any(r.experiment == experiment for r in runs)
         if files and has_runs:
@@ -232,9 +267,13 @@ def write_results_readme(
             links, embed = "not drawn yet (`reproduce figures`)", ""
         else:
             links, embed = "missing (no runs)", ""
-        out.append(f"| {stem} | {claims[claim_id].claim} | {'; '.join(rows)} | {links}{embed} |")
+        verdict = figure_verdict(verdicts, never, curves_claim)
+        out.append(
+            f"| {stem} | {claims[claim_id].claim} | {'; '.join(rows)} | **{verdict}** | "
+            f"{links}{embed} |"
+        )
     counts = pd.concat([t4["verdict"], t5["verdict"]]).value_counts()
-    out += ["", "## Verdict counts (Tables 4 and 5, 12 rows each)", ""]
+    out += ["", "## Verdict counts (Tables 4 and 5: 6 rows each, 12 in all)", ""]
     out += [
         f"- {v}: {int(counts.get(v, 0))}"
         for v in ("reproduced", "direction only", "not reproduced", "inconclusive", "missing")
@@ -254,6 +293,13 @@ def write_results_readme(
     ]
     for stem in FIGURE_NAMES.values():
         out.append(f"- figures/{stem}: [PNG](figures/{stem}.png), [PDF](figures/{stem}.pdf)")
+    out += [
+        "- Figure 4 (prediction scene before, mid-way and after training): "
+        "[PNG](figures/fig4_prediction_scenes.png), GIFs `figures/fig4_prediction_*.gif`",
+        "- Figures 7 and 8 (tracking without and with mutation): "
+        "[fig7 PNG](figures/fig7_tracking_no_mutation.png), "
+        "[fig8 PNG](figures/fig8_tracking_mutation.png), and their GIFs",
+    ]
     path = results_dir / "README.md"
     atomic_write_bytes(path, ("\n".join(out) + "\n").encode())
     return path

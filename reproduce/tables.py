@@ -42,9 +42,14 @@ VERDICT_RULES = (
     "not reproduced: CI does not exclude 0 on the paper's side (it contains 0 or lies on "
     "the other side) and does not contain the paper's percentage;",
     "inconclusive: CI contains both 0 and the paper's percentage, or fewer than 3 seeds "
-    "per method;",
+    "per method, or no finite CI (bootstrap resamples whose percentage is not finite, e.g. "
+    "a zero MADDPG mean, are dropped; if none is left the CI is NA);",
     "missing: no finished run of one of the methods.",
+    "Direction (a fact, not a verdict; positive % = MPT-NCE better, for times and rewards "
+    "alike): 'MPT-NCE better' if CI low > 0, 'MPT-NCE worse' if CI high < 0, 'no clear "
+    "difference' if the CI contains 0, 'NA' with fewer than 3 seeds per method or no CI.",
 )
+DIRECTIONS = ("MPT-NCE better", "MPT-NCE worse", "no clear difference", "NA")
 PREDICTION_RULES = (
     "Prediction-rate rules (D24). Interval = the union of the Clopper-Pearson 95% interval "
     "of the successes pooled over seeds and the 95% bootstrap interval of the across-seed "
@@ -116,6 +121,17 @@ def verdict(
     return "inconclusive" if contains_paper else "not reproduced"
 
 
+def direction(ci_low: float, ci_high: float, n_new: int, n_old: int) -> str:
+    """One of ``DIRECTIONS`` under the last line of ``VERDICT_RULES``."""
+    if min(n_new, n_old) < MIN_SEEDS or not math.isfinite(ci_low + ci_high):
+        return "NA"
+    if ci_low > 0:
+        return "MPT-NCE better"
+    if ci_high < 0:
+        return "MPT-NCE worse"
+    return "no clear difference"
+
+
 # ------------------------------------------------------------------- Tables 4 and 5
 def _compare_table(
     sm: pd.DataFrame,
@@ -156,6 +172,7 @@ def _compare_table(
         )
         row["prob_improvement"] = stats.probability_of_improvement(new, old, higher_is_better)
         row["verdict"] = verdict(row["our_pct_lo"], row["our_pct_hi"], p.pct, new.size, old.size)
+        row["direction"] = direction(row["our_pct_lo"], row["our_pct_hi"], new.size, old.size)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -291,7 +308,7 @@ def compare_markdown(df: pd.DataFrame, title: str, value_digits: int) -> str:
     header = ["Experiment", "Curve", "Paper MADDPG", "Paper MPT-NCE", "Paper %"]
     for m in METHODS:
         header += [f"Ours {METHOD_LABEL[m]} mean [95% CI]", "IQM [95% CI]", "seeds"]
-    header += ["Our % [95% CI]", "P(MPT-NCE better)", "Verdict"]
+    header += ["Our % [95% CI]", "P(MPT-NCE better)", "Verdict", "Direction"]
     rows = []
     for _, r in df.iterrows():
         cells = [r["experiment"], r["curve"], _fmt(r["paper_maddpg"], value_digits)]
@@ -310,7 +327,7 @@ def compare_markdown(df: pd.DataFrame, title: str, value_digits: int) -> str:
                 seeds += f" ({int(r[f'{m}_unstable'])} never stable)"
             cells.append(seeds)
         cells.append(_interval(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
-        cells += [_fmt(r["prob_improvement"], 2), f"**{r['verdict']}**"]
+        cells += [_fmt(r["prob_improvement"], 2), f"**{r['verdict']}**", r["direction"]]
         rows.append(cells)
     rules = "\n".join(f"- {line}" if i else line for i, line in enumerate(VERDICT_RULES))
     return f"# {title}\n\n{rules}\n\n" + _md_table(header, rows)

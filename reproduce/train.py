@@ -15,6 +15,7 @@ import platform
 import subprocess
 import sys
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -91,7 +92,7 @@ def train(
     returns: list[np.ndarray] = []
     learn_rows: list[list[float]] = []
     evals: list[dict] = []
-    episode, wall_before = 0, 0.0
+    episode, wall_before, resumes = 0, 0.0, 0
     started_with = provenance(str(agent.device))  # the code that starts the run
     if state == "resume":
         ck = torch.load(folder / "resume.pt", map_location=agent.device, weights_only=False)
@@ -99,7 +100,7 @@ def train(
         env.rng.bit_generator.state = ck["env_rng"]
         returns, learn_rows, evals = list(ck["returns"]), ck["learn"], ck["evals"]
         episode, wall_before = ck["episode"], ck["wall_s"]
-        started_with = ck["provenance"]
+        started_with, resumes = ck["provenance"], ck.get("resumes", 0) + 1
     bar = _bar(cfg, episode, progress)
     done_this_call = 0
     while episode < cfg.episodes:
@@ -126,18 +127,18 @@ def train(
             evals.append({"episode": episode, **_evaluate(agent, cfg, cfg.eval_episodes)})
         if _crossed(before, episode, cfg.checkpoint_every) and episode < cfg.episodes:
             _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
-                        wall_before + time.time() - started, started_with)  # fmt: skip
+                        wall_before + time.time() - started, started_with, resumes)  # fmt: skip
         if stop_after is not None and done_this_call >= stop_after and episode < cfg.episodes:
             if bar is not None:
                 bar.close()
             _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
-                        wall_before + time.time() - started, started_with)  # fmt: skip
+                        wall_before + time.time() - started, started_with, resumes)  # fmt: skip
             return folder
     if bar is not None:
         bar.close()
     final = _evaluate(agent, cfg, cfg.final_scenes)
     _finish(folder, cfg, agent, env, returns, learn_rows, evals, final,
-            wall_before + time.time() - started, started_with)  # fmt: skip
+            wall_before + time.time() - started, started_with, resumes)  # fmt: skip
     return folder
 
 
@@ -198,7 +199,9 @@ def load_policy(cfg: ExperimentConfig, obs_dims: list[int], path: Path | None) -
     return agent
 
 
-def _checkpoint(folder, agent, env, returns, learn_rows, evals, episode, wall_s, prov) -> None:
+def _checkpoint(
+    folder, agent, env, returns, learn_rows, evals, episode, wall_s, prov, resumes
+) -> None:
     buf = io.BytesIO()
     torch.save(
         {
@@ -210,6 +213,7 @@ def _checkpoint(folder, agent, env, returns, learn_rows, evals, episode, wall_s,
             "evals": evals,
             "episode": episode,
             "wall_s": wall_s,
+            "resumes": resumes,
         },
         buf,
     )
@@ -219,7 +223,9 @@ def _checkpoint(folder, agent, env, returns, learn_rows, evals, episode, wall_s,
 LEARN_COLUMNS = ["episode", "critic_loss", "actor_loss", "q_mean", "target_mean", "own_critic_loss"]
 
 
-def _finish(folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s, prov) -> None:
+def _finish(
+    folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s, prov, resumes
+) -> None:
     save_returns(folder, np.asarray(returns, dtype=np.float32), env.agent_names,
                  teams_of(env.agent_names))  # fmt: skip
     rows = np.asarray(learn_rows, dtype=np.float64).reshape(-1, len(LEARN_COLUMNS))
@@ -231,15 +237,20 @@ def _finish(folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s, 
     buf = io.BytesIO()
     torch.save(full, buf)
     atomic_write_bytes(folder / "checkpoint_final.pt", buf.getvalue())
-    atomic_write_json(folder / "manifest.json", manifest(cfg, wall_s, agent, prov))
+    atomic_write_json(folder / "manifest.json", manifest(cfg, wall_s, agent, prov, resumes))
     resume = folder / "resume.pt"
     if resume.exists():
         os.unlink(resume)
 
 
-def manifest(cfg: ExperimentConfig, wall_s: float, agent: MultiAgent, prov: dict) -> dict:
-    """``prov`` is the provenance at the run's start; a run resumed under other code says so."""
+def manifest(
+    cfg: ExperimentConfig, wall_s: float, agent: MultiAgent, prov: dict, resumes: int = 0
+) -> dict:
+    """``prov`` is the provenance at the run's start; a run resumed under other code says so.
+    ``wall_time_s`` sums the sittings up to each one's last checkpoint (work redone after an
+    interruption is not counted); ``resumes`` counts the sittings after the first."""
     finished_with = provenance(str(agent.device))
+    started = {k: v for k, v in prov.items() if k != "utc"}
     return {
         "status": "finished",
         "experiment": cfg.experiment,
@@ -251,9 +262,12 @@ def manifest(cfg: ExperimentConfig, wall_s: float, agent: MultiAgent, prov: dict
         "env_steps": agent.env_steps,
         "wall_time_s": round(wall_s, 1),
         "command": " ".join(sys.argv),
-        **prov,
+        **started,
         "finished_commit": finished_with["commit"],
         "finished_dirty": finished_with["dirty"],
+        "started_utc": prov.get("utc"),
+        "finished_utc": finished_with["utc"],
+        "resumes": resumes,
     }
 
 
@@ -268,8 +282,12 @@ def provenance(device: str = "cpu") -> dict:
     import pettingzoo
 
     return {
+        "utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "commit": git("rev-parse", "HEAD"),
-        "dirty": bool(git("status", "--porcelain", "--untracked-files=no")),
+        # results/ is data the pipeline writes, not code: regenerated tables are not "dirty"
+        "dirty": bool(
+            git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
+        ),  # fmt: skip
         "versions": {
             "python": platform.python_version(),
             "torch": torch.__version__,

@@ -129,3 +129,5 @@ def test_mptnce_learn_refuses_a_supplied_target_and_missing_lookahead_noise() ->
     noise.lookahead = None
     with pytest.raises(ValueError, match="needs Noise.lookahead"):
         agent.algorithm.learn(batch, noise)
+    with pytest.raises(ValueError, match="needs Noise.lookahead"):
+        agent.algorithm.compute_gradients(batch, noise)

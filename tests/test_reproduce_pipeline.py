@@ -95,6 +95,10 @@ def test_interrupted_run_resumes_to_the_same_result(tmp_path):
     train(cfg, tmp_path / "b", progress=False)
     for name in RESULT_FILES:
         assert (whole / name).read_bytes() == (part / name).read_bytes(), name
+    first, second = (json.loads((f / "manifest.json").read_text()) for f in (whole, part))
+    assert (first["resumes"], second["resumes"]) == (0, 1)
+    for m in (first, second):
+        assert m["started_utc"] <= m["finished_utc"] and m["finished_utc"].endswith("Z")
 
 
 def test_killed_process_resumes_to_the_same_result(tmp_path):

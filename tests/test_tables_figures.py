@@ -114,6 +114,7 @@ def write_runs(root: Path, design: dict, seeds=range(SEEDS), only=None, quick=Fa
                 "episodes": EPISODES,
                 "wall_time_s": 600.0 + 10 * seed,
                 "commit": "0123456789abcdef",
+                "started_utc": f"2026-01-01T00:{seed:02d}:00Z",
                 "hardware": {"torch_threads": 1, "cpus": 2, "device": "cpu"},
             }
             atomic_write_json(folder / "manifest.json", manifest)
@@ -291,6 +292,7 @@ def test_runs_table_and_wall_times_come_from_the_manifests(better):
     assert list(df["seed"][:SEEDS]) == list(range(SEEDS))  # sorted: prediction maddpg first
     assert list(df["wall_time_s"][:SEEDS]) == [600.0 + 10 * s for s in range(SEEDS)]
     assert set(df["commit"]) == {"0123456789ab"} and set(df["torch_threads"]) == {1}
+    assert df["started_utc"][3] == "2026-01-01T00:03:00Z" and df["finished_utc"].isna().all()
     readme = (tmp / "a" / "results" / "README.md").read_text()
     # 10 runs of 600..690 s: mean 645 s = 10.8 min, min 10.0, max 11.5, sum 6450 s = 1.79 h
     assert "| prediction | MADDPG | 10 | 10.8 min | 10.0 min | 11.5 min | 1.79 h |" in readme
@@ -303,6 +305,11 @@ def test_mptnce_worse_is_not_reproduced(tmp_path):
         df = out["tables"][name]
         assert (df["verdict"] == "not reproduced").all(), df[["experiment", "curve", "verdict"]]
         assert (df["our_pct_hi"] < 0).all() and (df["prob_improvement"] == 0.0).all()
+        assert (df["direction"] == "MPT-NCE worse").all()
+    readme = (tmp_path / "results" / "README.md").read_text()
+    figures = readme.split("## Figures")[1].split("## Verdict counts")[0]
+    assert figures.count("| **not reproduced** |") == 4
+    assert "**not reproduced** (MPT-NCE worse)" in readme
     pr = out["tables"]["prediction_rate"]
     sel = (pr["method"] == "mptnce") & (pr["definition"] == "random_detector_in_box")
     assert pr.loc[sel & (pr["scenes"] == 1000), "verdict_over_90"].item() == "not reproduced"
@@ -323,6 +330,38 @@ def test_one_seed_quick_runs_of_one_experiment_are_inconclusive_missing_and_flag
     assert "SMOKE RUN (`--quick`)" in readme
     assert "fig9_tracking_curves | " in readme and "missing (no runs)" in readme
     assert "| tracking | MADDPG | 0 | missing |" in readme
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "n", "want"),
+    [
+        (0.5, 9.0, 5, "MPT-NCE better"),
+        (-9.0, -0.5, 5, "MPT-NCE worse"),
+        (-1.0, 1.0, 5, "no clear difference"),
+        (0.5, 9.0, 2, "NA"),
+        (float("nan"), float("nan"), 5, "NA"),
+    ],
+)
+def test_direction_rules(lo, hi, n, want):
+    assert tables.direction(lo, hi, n, 10) == want and want in tables.DIRECTIONS
+
+
+@pytest.mark.parametrize(
+    ("verdicts", "never", "curves", "want"),
+    [
+        (["reproduced", "reproduced"], 0, False, "reproduced"),
+        (["reproduced", "reproduced"], 1, True, "not reproduced"),
+        (["reproduced", "reproduced"], 1, False, "reproduced"),
+        (["reproduced", "direction only"], 0, False, "direction only"),
+        (["direction only", "inconclusive"], 0, False, "inconclusive"),
+        (["inconclusive", "not reproduced"], 0, False, "not reproduced"),
+        (["not reproduced", "missing"], 0, True, "missing"),
+    ],
+)
+def test_figure_verdict_rules(verdicts, never, curves, want):
+    from reproduce.report import figure_verdict
+
+    assert figure_verdict(verdicts, never, curves) == want
 
 
 def test_no_runs_at_all_still_writes_every_table(tmp_path):
