@@ -19,7 +19,14 @@ from .figures import FIGURE_NAMES, write_figures
 from .paper_numbers import PAPER_DIR, paper_claims
 from .run_table import run_table, wall_time_summary
 from .runlog import RunLog, atomic_write_bytes, finished_runs, read_json
-from .tables import METHOD_LABEL, METHODS, TABLE_FILES, compute_tables, write_tables
+from .tables import (
+    METHOD_LABEL,
+    METHODS,
+    MIN_SEEDS,
+    TABLE_FILES,
+    compute_tables,
+    write_tables,
+)
 
 PAPER_EPISODES = 25_000
 """D5: Table 3's 'maximum training times'."""
@@ -40,7 +47,8 @@ FIGURE_CLAIMS = (
 FIGURE_RULES = (
     "Figure verdicts combine the Table 4 and 5 verdicts of the rows each figure rests on "
     "(Figs. 5 and 9: all three curves of their experiment; Figs. 6 and 10: the overall "
-    "rows), taking the first that applies: missing if any row is missing; not reproduced "
+    "rows), taking the first that applies: missing if any row is missing; inconclusive if "
+    "either method has fewer than 3 seeds; not reproduced "
     "if any row is not reproduced, or (Figs. 5 and 9, whose claim includes 'every curve "
     "becomes steady') if any seed of either method has a curve that never became stable "
     "(D22); inconclusive if any row is inconclusive; direction only if any row is "
@@ -49,10 +57,15 @@ FIGURE_RULES = (
 CURVE_FIGURES = ("fig5_curves", "fig9_curves")
 
 
-def figure_verdict(verdicts: Sequence[str], never_stable: int, curves_claim: bool) -> str:
-    """A figure's verdict from its rows' verdicts under ``FIGURE_RULES``."""
+def figure_verdict(
+    verdicts: Sequence[str], never_stable: int, curves_claim: bool, seeds: int
+) -> str:
+    """A figure's verdict from its rows' verdicts under ``FIGURE_RULES``; ``seeds`` is the
+    smaller of the two methods' seed counts."""
     if "missing" in verdicts:
         return "missing"
+    if seeds < MIN_SEEDS:
+        return "inconclusive"
     if "not reproduced" in verdicts or (curves_claim and never_stable > 0):
         return "not reproduced"
     for v in ("inconclusive", "direction only"):
@@ -211,7 +224,7 @@ def write_results_readme(
         if r["paper_pct_text"] != r["paper_pct"]:
             paper += f" (text: {_num(r['paper_pct_text'])}%)"
         link = f"[{name} {experiment} {curve}](tables/{name}.md)"
-        verdict = f"**{r['verdict']}** ({r['direction']})"
+        verdict = f"**{r['verdict']}** (direction: {r['direction']})"
         out.append(f"| {c.claim} | {paper} | {_pct_cell(r)} | {verdict} | {link} |")
     for name, title in (
         ("table4", "Table 4 (stable reward values)"),
@@ -267,7 +280,8 @@ def write_results_readme(
             links, embed = "not drawn yet (`reproduce figures`)", ""
         else:
             links, embed = "missing (no runs)", ""
-        verdict = figure_verdict(verdicts, never, curves_claim)
+        seeds = min(int(times[f"{m}_n"].min()) for m in METHODS) if len(times) else 0
+        verdict = figure_verdict(verdicts, never, curves_claim, seeds)
         out.append(
             f"| {stem} | {claims[claim_id].claim} | {'; '.join(rows)} | **{verdict}** | "
             f"{links}{embed} |"

@@ -309,7 +309,7 @@ def test_mptnce_worse_is_not_reproduced(tmp_path):
     readme = (tmp_path / "results" / "README.md").read_text()
     figures = readme.split("## Figures")[1].split("## Verdict counts")[0]
     assert figures.count("| **not reproduced** |") == 4
-    assert "**not reproduced** (MPT-NCE worse)" in readme
+    assert "**not reproduced** (direction: MPT-NCE worse)" in readme
     pr = out["tables"]["prediction_rate"]
     sel = (pr["method"] == "mptnce") & (pr["definition"] == "random_detector_in_box")
     assert pr.loc[sel & (pr["scenes"] == 1000), "verdict_over_90"].item() == "not reproduced"
@@ -347,21 +347,22 @@ def test_direction_rules(lo, hi, n, want):
 
 
 @pytest.mark.parametrize(
-    ("verdicts", "never", "curves", "want"),
+    ("verdicts", "never", "curves", "seeds", "want"),
     [
-        (["reproduced", "reproduced"], 0, False, "reproduced"),
-        (["reproduced", "reproduced"], 1, True, "not reproduced"),
-        (["reproduced", "reproduced"], 1, False, "reproduced"),
-        (["reproduced", "direction only"], 0, False, "direction only"),
-        (["direction only", "inconclusive"], 0, False, "inconclusive"),
-        (["inconclusive", "not reproduced"], 0, False, "not reproduced"),
-        (["not reproduced", "missing"], 0, True, "missing"),
+        (["reproduced", "reproduced"], 0, False, 3, "reproduced"),
+        (["reproduced", "reproduced"], 1, True, 3, "not reproduced"),
+        (["reproduced", "reproduced"], 1, False, 3, "reproduced"),
+        (["inconclusive", "inconclusive"], 1, True, 2, "inconclusive"),
+        (["reproduced", "direction only"], 0, False, 3, "direction only"),
+        (["direction only", "inconclusive"], 0, False, 3, "inconclusive"),
+        (["inconclusive", "not reproduced"], 0, False, 3, "not reproduced"),
+        (["not reproduced", "missing"], 0, True, 3, "missing"),
     ],
 )
-def test_figure_verdict_rules(verdicts, never, curves, want):
+def test_figure_verdict_rules(verdicts, never, curves, seeds, want):
     from reproduce.report import figure_verdict
 
-    assert figure_verdict(verdicts, never, curves) == want
+    assert figure_verdict(verdicts, never, curves, seeds) == want
 
 
 def test_no_runs_at_all_still_writes_every_table(tmp_path):
