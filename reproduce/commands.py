@@ -20,9 +20,11 @@ def resolve(experiment: str, method: str, seed: int, is_quick: bool, overrides: 
 
 
 def protocol(experiments, methods, seeds, is_quick: bool, overrides: dict) -> list:
-    """Every run of the protocol, in an order that finishes whole experiment pairs early."""
+    """Every run of the protocol, seed by seed: each seed's MADDPG/MPT-NCE pair of every
+    experiment finishes before the next seed starts, so an unfinished protocol still
+    covers both experiments with the same seeds."""
     return [
-        resolve(e, m, s, is_quick, overrides) for e in experiments for s in seeds for m in methods
+        resolve(e, m, s, is_quick, overrides) for s in seeds for e in experiments for m in methods
     ]
 
 
