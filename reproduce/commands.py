@@ -31,7 +31,10 @@ def protocol(experiments, methods, seeds, is_quick: bool, overrides: dict) -> li
 def _init_worker() -> None:
     import torch
 
+    from .memory import keep_heap
+
     torch.set_num_threads(1)  # one intra-op thread per process (performance.md, item 6)
+    keep_heap()  # no page faults re-taken every learn round (reproduce/memory.py)
 
 
 def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Path:
