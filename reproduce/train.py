@@ -271,23 +271,31 @@ def manifest(
     }
 
 
-def provenance(device: str = "cpu") -> dict:
-    def git(*args: str) -> str:
-        try:
-            out = subprocess.run(["git", *args], capture_output=True, text=True, timeout=10)
-            return out.stdout.strip()
-        except (OSError, subprocess.SubprocessError):
-            return ""
+def _git(*args: str) -> str:
+    try:
+        out = subprocess.run(["git", *args], capture_output=True, text=True, timeout=10)
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
 
+
+# The code a process runs is the checkout as it was when this module was imported: a commit
+# made later (e.g. of finished results while `reproduce all` runs) does not change it.
+# results/ is data the pipeline writes, not code: regenerated tables do not make it dirty.
+_LOADED_COMMIT = _git("rev-parse", "HEAD")
+_LOADED_DIRTY = bool(
+    _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
+)
+
+
+def provenance(device: str = "cpu") -> dict:
+    """The code (commit and dirty flag at import), versions and hardware of this process."""
     import pettingzoo
 
     return {
         "utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "commit": git("rev-parse", "HEAD"),
-        # results/ is data the pipeline writes, not code: regenerated tables are not "dirty"
-        "dirty": bool(
-            git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
-        ),  # fmt: skip
+        "commit": _LOADED_COMMIT,
+        "dirty": _LOADED_DIRTY,
         "versions": {
             "python": platform.python_version(),
             "torch": torch.__version__,
