@@ -8,7 +8,7 @@ OUT ?= out
 JOBS ?= 2
 RESULTS ?= results
 
-.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents clean
+.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON_BIN) -m venv $(VENV)
@@ -64,6 +64,10 @@ bench-env: $(STAMP)
 
 bench-agents: $(STAMP)
 	$(PY) -m tests.benchmarks.agents
+
+## where a training run's time goes, phase by phase
+bench-loop: $(STAMP)
+	$(PY) -m tests.benchmarks.loop
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache
