@@ -85,7 +85,8 @@ def reference(mptnce: MPTNCEConfig | None, rounds: int) -> tuple[float, float] |
     ab.fill(seeded, replay, np.random.default_rng(1))
     gen = torch.Generator().manual_seed(2)
     rng = np.random.default_rng(3)
-    learn = ab.timed(lambda: ab.reference_round(ref, replay, rng, gen, 1024), rounds)
+    # independent minibatch indices per agent: PARL's default, as in the learner it is set beside
+    learn = ab.timed(lambda: ab.reference_round(ref, replay, rng, gen, 1024, True), rounds)
     cold = EPISODE * (env_step + act_step)
     return cold, cold + EPISODE / 100 * learn
 

@@ -238,3 +238,9 @@ def test_keep_heap_is_accepted_by_glibc():
     code = "from reproduce.memory import keep_heap; print(keep_heap())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "True" and callable(keep_heap)
+
+
+def test_bench_runs_beside_the_reference(capsys):
+    assert main(["bench", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("per-agent reference (mpe2 + PARL)") == 2 and out.count("speed-up") == 2
