@@ -17,7 +17,7 @@ import pandas as pd
 from . import metrics
 from .figures import FIGURE_NAMES, write_figures
 from .paper_numbers import PAPER_DIR, paper_claims
-from .run_table import run_table, wall_time_summary
+from .run_table import wall_time_summary
 from .runlog import RunLog, atomic_write_bytes, finished_runs, read_json
 from .tables import (
     METHOD_LABEL,
@@ -111,9 +111,9 @@ def _provenance(runs: Sequence[RunLog]) -> tuple[str, bool, bool]:
     return head + "\n".join(rows) + "\n", quick, short
 
 
-def _wall_times(runs: Sequence[RunLog]) -> str:
-    """Markdown: wall time per run, by experiment and method (from the manifests)."""
-    df = wall_time_summary(run_table(runs))
+def _wall_times(manifests: pd.DataFrame) -> str:
+    """Markdown: wall time per run, by experiment and method (``run_table``'s frame)."""
+    df = wall_time_summary(manifests)
     if df.empty:
         return ""
     lines = [
@@ -210,7 +210,7 @@ def write_results_readme(
         "## Where the numbers come from",
         "",
         prov,
-        _wall_times(runs),
+        _wall_times(tables["runs"]),
         "## Headline claims (abstract, Sections 4.2-4.4, conclusions)",
         "",
         "| claim | paper | ours | verdict | evidence |",

@@ -383,13 +383,15 @@ TABLE_FILES = (
 def compute_tables(
     runs: Sequence[RunLog], paper_dir: Path = PAPER_DIR, rng_seed: int = 0
 ) -> dict[str, pd.DataFrame]:
-    """``table4``, ``table5``, ``prediction_rate`` and ``seed_metrics`` frames, unwritten."""
+    """``table4``, ``table5``, ``prediction_rate``, ``seed_metrics`` and ``runs`` (the
+    manifests) frames, unwritten."""
     sm = seed_metrics(runs)
     return {
         "table4": table4(sm, paper_dir, rng_seed),
         "table5": table5(sm, paper_dir, rng_seed),
         "prediction_rate": prediction_table(runs, rng_seed),
         "seed_metrics": sm,
+        "runs": run_table(runs),
     }
 
 
@@ -418,5 +420,5 @@ def write_tables(
     sm_comment = ("Per-seed values behind table4/table5 (D21-D23).",)
     atomic_write_bytes(out_dir / "seed_metrics.csv", _csv_bytes(sm, sm_comment))
     runs_comment = ("One row per finished run, from its manifest.json (wall time in seconds).",)
-    atomic_write_bytes(out_dir / "runs.csv", _csv_bytes(run_table(runs), runs_comment))
+    atomic_write_bytes(out_dir / "runs.csv", _csv_bytes(frames["runs"], runs_comment))
     return frames
