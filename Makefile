@@ -8,7 +8,7 @@ OUT ?= out
 JOBS ?= 2
 RESULTS ?= results
 
-.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop clean
+.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON_BIN) -m venv $(VENV)
@@ -68,6 +68,10 @@ bench-agents: $(STAMP)
 ## where a training run's time goes, phase by phase
 bench-loop: $(STAMP)
 	$(PY) -m tests.benchmarks.loop
+
+## one learn round, op by op and matmul shape by shape (ms and GFLOP/s)
+bench-ops: $(STAMP)
+	$(PY) -m tests.benchmarks.learn_ops
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache
