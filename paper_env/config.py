@@ -17,6 +17,9 @@ ARENAS = ("walls", "open")
 HIDDEN_RULES = ("symmetric", "outside_only")
 CREDITS = ("individual", "shared")
 MUTATION_MODES = ("once", "cumulative", "random")
+ARENA_SCALINGS = ("walls_only", "layout", "uniform")
+BOUNDARY_PENALTIES = ("open_only", "always", "never")
+EQ11_TARGETS = ("all", "red")
 
 
 def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
@@ -154,6 +157,22 @@ class SceneConfig(_FromDict):
     ``open`` is MPE's unbounded plane, with simple_tag's boundary penalty for targets."""
     half_extent: float = 1.0
     """Half-width of the arena (D7: MPE coordinates [-1, 1]^2)."""
+    arena_scaling: str = "walls_only"
+    """D26: what follows ``half_extent``. ``walls_only``: the walls and the agents' spawn
+    range (``red_box`` and ``landmark_range`` are absolute); ``layout``: also the red box,
+    the landmark range and the boundary-penalty onset, which are then given in MPE's
+    [-1, 1]^2 units and multiplied by ``half_extent`` (agents keep MPE's sizes and
+    speeds: the paper's "1 x 1 scene" with MPE-sized agents); ``uniform``: the layout and
+    every radius, speed, acceleration and the contact margin, an exact similarity of the
+    ``half_extent = 1`` scene (contacts unchanged, distance terms scaled)."""
+    target_boundary_penalty: str = "open_only"
+    """D27: simple_tag's boundary penalty for targets. ``open_only``: only in the open
+    arena (D7); ``always``: also behind walls; ``never``. Its onset (0.9) follows the
+    arena under ``arena_scaling`` ``layout`` and ``uniform``."""
+    eq11_targets: str = "all"
+    """D28: the targets in Eq. 11's distance sum. ``all``: red and purple agents; ``red``:
+    red agents only (purple agents are not "interference agents" of Eq. 11; they keep
+    their own Eq. 12 reward and the collision bonus)."""
     red_box: float | None = None
     """D18: half-width of the red dashed box confining red agents; ``None`` = no box."""
     collision_bonus: float = 10.0
@@ -208,12 +227,16 @@ class SceneConfig(_FromDict):
                 raise ValueError(f"accel_range must satisfy 0 < lo <= hi, got {rng!r}")
         _choice("arena", self.arena, ARENAS)
         _positive("half_extent", self.half_extent)
+        _choice("arena_scaling", self.arena_scaling, ARENA_SCALINGS)
+        _choice("target_boundary_penalty", self.target_boundary_penalty, BOUNDARY_PENALTIES)
+        _choice("eq11_targets", self.eq11_targets, EQ11_TARGETS)
         if self.red_box is not None:
             _positive("red_box", self.red_box)
-            if self.red_box >= self.half_extent:
+            box = self.red_box * self.layout_scale
+            if box >= self.half_extent:
                 raise ValueError(
-                    f"red_box ({self.red_box}) must be smaller than half_extent "
-                    f"({self.half_extent}) so detectors can spawn outside it"
+                    f"red_box ({self.red_box}, {box} in the arena's units) must be smaller "
+                    f"than half_extent ({self.half_extent}) so detectors can spawn outside it"
                 )
         _positive("collision_bonus", self.collision_bonus, allow_zero=True)
         _choice("collision_credit", self.collision_credit, CREDITS)
@@ -234,6 +257,58 @@ class SceneConfig(_FromDict):
             raise ValueError(f"mutation must be a MutationConfig, got {type(self.mutation)}")
         if not isinstance(self.physics, PhysicsConfig):
             raise ValueError(f"physics must be a PhysicsConfig, got {type(self.physics)}")
+
+    # Fields added after runs were committed: a run whose config leaves them at these
+    # defaults keeps the config hash it had before they existed (reproduce/config.py).
+    added_defaults: ClassVar[dict[str, Any]] = {
+        "arena_scaling": "walls_only",
+        "target_boundary_penalty": "open_only",
+        "eq11_targets": "all",
+    }
+
+    @property
+    def layout_scale(self) -> float:
+        """D26: the factor on the red box, landmark range and penalty onset."""
+        return 1.0 if self.arena_scaling == "walls_only" else self.half_extent
+
+    def absolute(self) -> SceneConfig:
+        """The same scene with D26 resolved: every length, speed and acceleration in the
+        arena's own units and ``arena_scaling = walls_only`` (what the core simulates)."""
+        if self.arena_scaling == "walls_only":
+            return self
+        s = self.half_extent
+        kw: dict[str, Any] = {
+            "arena_scaling": "walls_only",
+            "red_box": None if self.red_box is None else self.red_box * s,
+            "landmark_range": self.landmark_range * s,
+        }
+        if self.arena_scaling == "uniform":
+            kw.update(
+                {
+                    name: getattr(self, name) * s
+                    for name in (
+                        "accel",
+                        "detector_radius",
+                        "detector_max_speed",
+                        "interferer_radius",
+                        "interferer_max_speed",
+                        "obstacle_radius",
+                        "hidden_radius",
+                    )
+                }  # fmt: skip
+            )
+            for name in ("accel_detector", "accel_interference"):
+                if getattr(self, name) is not None:
+                    kw[name] = getattr(self, name) * s
+            if self.accel_range is not None:
+                kw["accel_range"] = (self.accel_range[0] * s, self.accel_range[1] * s)
+            kw["mutation"] = dataclasses.replace(
+                self.mutation, max_radius=self.mutation.max_radius * s
+            )
+            kw["physics"] = dataclasses.replace(
+                self.physics, contact_margin=self.physics.contact_margin * s
+            )
+        return dataclasses.replace(self, **kw)
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@
     reproduce figures | tables | compare   # from existing run data, no training
     reproduce render                       # Figures 4, 7, 8 from saved policies
     reproduce status | eval | bench | demo
+    reproduce calibrate screen|train|status|table   # the scene calibration
     reproduce-all [--quick]                # all, then figures, tables and compare
 
 ``--quick`` shrinks episodes, seeds and scenes for a minutes-long check of the pipeline.
@@ -104,6 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
     for name in ("figures", "tables", "compare", "render"):
         p = sub.add_parser(name, help=f"regenerate {name} from existing run data")
         common(p, runs=False)
+    p = sub.add_parser("calibrate", help="the scene calibration (results/calibration/)")
+    p.add_argument("step", choices=("screen", "train", "status", "table"),
+                   help="screen: scripted envelopes; train: MADDPG on the survivors "
+                        "(resumable); status; table: the calibration table and figure")  # fmt: skip
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
+    p.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
     p = sub.add_parser("bench", help="speed: env, acting, learning, episodes/s vs references")
     p.add_argument("--quick", action="store_true")
     p = sub.add_parser("demo", help="render one random episode of each paper scene")
@@ -130,6 +137,8 @@ def _dispatch(args) -> int:
         return 0
     if args.command == "bench":
         return commands.bench(quick=args.quick)
+    if args.command == "calibrate":
+        return commands.calibrate(args.step, args.results, args.jobs)
     if args.command in ("figures", "tables", "compare", "render"):
         return getattr(commands, args.command)(args.results)
     overrides = parse_set(args.set)

@@ -44,48 +44,73 @@ def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Pa
     return train(cfg, results, progress=progress)
 
 
-def run_all(plan: list, results: Path, jobs: int) -> int:
-    """Train every run of ``plan`` not yet finished, ``jobs`` processes at a time."""
+def run_all(plan: list, results: Path, jobs: int, label: str = "protocol") -> int:
+    """Train every run of ``plan`` not yet finished, ``jobs`` processes at a time. A plan
+    item is a config (trained under ``results``) or a ``(config, results_root)`` pair."""
     from tqdm import tqdm
 
     from .train import prepare, run_folder
 
+    items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
     todo = []
-    for cfg in plan:
+    for cfg, root in items:
         # read-only check first: refuses conflicting configs before anything trains
-        if prepare(run_folder(results, cfg), cfg, create=False) != "finished":
-            todo.append(cfg)
-    print(f"protocol: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
+        if prepare(run_folder(root, cfg), cfg, create=False) != "finished":
+            todo.append((cfg, root))
+    print(f"{label}: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
     if not todo:
         return 0
-    bar = tqdm(total=len(todo), desc="protocol", unit="run", disable=None)
+    bar = tqdm(total=len(todo), desc=label, unit="run", disable=None)
     failures = 0
     if jobs == 1:
-        for cfg in todo:
-            train_one(cfg, results, progress=True)
+        for cfg, root in todo:
+            train_one(cfg, root, progress=True)
             bar.update()
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
                                  initializer=_init_worker) as pool:  # fmt: skip
-            futures = {pool.submit(train_one, c, results, False): c for c in todo}
+            futures = {pool.submit(train_one, c, r, False): (c, r) for c, r in todo}
             for fut in as_completed(futures):
-                cfg = futures[fut]
+                cfg, root = futures[fut]
                 try:
                     fut.result()
                 except Exception as err:  # one failed run must not take the others down
                     failures += 1
-                    print(f"run {cfg.experiment}/{cfg.method}/seed{cfg.seed} failed: {err}")
+                    print(f"run {run_folder(root, cfg)} failed: {err}")
                 bar.update()
     bar.close()
     return 1 if failures else 0
+
+
+def calibrate(step: str, results: Path, jobs: int) -> int:
+    """``reproduce calibrate``: the pre-registered scene calibration (reproduce/calibration.py)."""
+    from . import calibration
+
+    if jobs < 1:
+        raise SystemExit(f"--jobs must be >= 1, got {jobs}")
+    if step == "screen":
+        for path in calibration.screen(results):
+            print(path)
+        return 0
+    if step == "table":
+        from .calibration_table import write_calibration
+
+        for path in write_calibration(results):
+            print(path)
+        return 0
+    plan = calibration.training_plan(results)
+    if step == "status":
+        return status(plan, results)
+    return run_all(plan, results, jobs, label="calibration")
 
 
 def status(plan: list, results: Path) -> int:
     from .train import run_folder
 
     done, partial, missing, walls = [], [], [], []
-    for cfg in plan:
-        folder = run_folder(results, cfg)
+    for item in plan:
+        cfg, root = item if isinstance(item, tuple) else (item, Path(results))
+        folder = run_folder(root, cfg)
         label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
         if is_finished(folder):
             done.append(label)

@@ -94,7 +94,13 @@ class ExperimentConfig:
         return d
 
     def hash(self) -> str:
-        blob = json.dumps(self.to_dict(), sort_keys=True, default=list).encode()
+        """Over the resolved config, leaving out scene fields added since runs were first
+        committed while they hold their defaults: a run of the default reading keeps the
+        hash it was trained under, and any other value of such a field changes it."""
+        d = self.to_dict()
+        added = getattr(self.scene_config(), "added_defaults", {})
+        d["env"] = {k: v for k, v in d["env"].items() if k not in added or added[k] != v}
+        blob = json.dumps(d, sort_keys=True, default=list).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
     @classmethod

@@ -6,7 +6,8 @@
 - ``manifest.json`` commit, dirty flag, command, versions, hardware, wall time, seed, status
 - ``returns.npz``   ``returns`` float32 ``[episodes, agents]`` (per-episode, per-agent sums of
   rewards), ``agent_names``, ``teams`` (``detection`` / ``interference`` per agent)
-- ``learn.npz``     one row per learn round: episode, critic_loss, actor_loss, q_mean, ...
+- ``learn.npz``     one row per learn round: episode, critic_loss, actor_loss, q_mean, ...,
+  then the same per team (``q_mean_detection`` ...; runs before that have six columns)
 - ``eval.json``     periodic and final evaluation (prediction rate, tracking metrics)
 - ``policy_{mid,final}.pt`` the actors' weights at mid-training and at the end (small; for
   rendering and evaluation; the initial weights follow from the seed)
@@ -145,3 +146,17 @@ def finished_runs(root: Path) -> list[RunLog]:
         if is_finished(m.parent):
             out.append(load_run(m.parent))
     return out
+
+
+def load_learn(folder: Path) -> dict[str, np.ndarray]:
+    """``learn.npz`` as column -> ``[rounds]`` float64. Runs trained before the per-team
+    columns (``q_mean_detection`` ...) existed have only the all-agent ones."""
+    path = Path(folder) / "learn.npz"
+    try:
+        with np.load(path) as z:
+            columns, rows = [str(c) for c in z["columns"]], z["rows"]
+    except (OSError, KeyError, ValueError) as err:
+        raise ValueError(f"corrupted run file {path}: {err}") from err
+    if rows.ndim != 2 or rows.shape[1] != len(columns):
+        raise ValueError(f"corrupted run file {path}: rows {rows.shape} for {len(columns)} columns")
+    return {c: rows[:, i] for i, c in enumerate(columns)}

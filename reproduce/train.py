@@ -27,6 +27,7 @@ from paper_env import VectorEnv
 from .config import ExperimentConfig
 from .evaluate import evaluate
 from .runlog import (
+    TEAMS,
     atomic_save_npz,
     atomic_write_bytes,
     atomic_write_json,
@@ -89,6 +90,7 @@ def train(
     env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
     env.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
     agent = make_agent(cfg, env.obs_dims)
+    team_rows = _team_rows(teams_of(env.agent_names))
     returns: list[np.ndarray] = []
     learn_rows: list[list[float]] = []
     evals: list[dict] = []
@@ -112,7 +114,7 @@ def train(
             agent.store(obs, act, rew, next_obs, term, trunc)  # (c): into D
             stats = agent.step_learn()  # (d): every 100 transitions once D is warm
             if stats is not None:
-                learn_rows.append(_learn_row(episode, stats))
+                learn_rows.append(_learn_row(episode, stats, team_rows))
             ep_return += rew
             obs = next_obs
         returns.extend(ep_return)
@@ -157,16 +159,20 @@ def _bar(cfg: ExperimentConfig, start: int, progress: bool):
     return tqdm(total=cfg.episodes, initial=start, desc=label, unit="ep", leave=False, disable=None)
 
 
-def _learn_row(episode: int, stats) -> list[float]:
+def _team_rows(teams: list[str]) -> list:
+    return [torch.tensor([i for i, t in enumerate(teams) if t == team]) for team in TEAMS]
+
+
+def _learn_row(episode: int, stats, team_rows: list) -> list[float]:
+    """The all-agent means (the original six columns), then each statistic per team, so an
+    over-estimate can be attributed to the detectors or the interference agents."""
     own = stats.own_critic_loss
-    return [
-        episode,
-        float(stats.critic_loss.mean()),
-        float(stats.actor_loss.mean()),
-        float(stats.q.mean()),
-        float(stats.target.mean()),
-        float("nan") if own is None else float(own.mean()),
-    ]
+    row = [episode]
+    for rows in [slice(None)] + team_rows:
+        for x in (stats.critic_loss, stats.actor_loss, stats.q, stats.target):
+            row.append(float(x[rows].mean()))
+        row.append(float("nan") if own is None else float(own[rows].mean()))
+    return row
 
 
 def _policy(agent: MultiAgent):
@@ -220,7 +226,10 @@ def _checkpoint(
     atomic_write_bytes(folder / "resume.pt", buf.getvalue())
 
 
-LEARN_COLUMNS = ["episode", "critic_loss", "actor_loss", "q_mean", "target_mean", "own_critic_loss"]
+_STATS = ["critic_loss", "actor_loss", "q_mean", "target_mean", "own_critic_loss"]
+LEARN_COLUMNS = ["episode"] + _STATS + [f"{s}_{team}" for team in TEAMS for s in _STATS]
+"""``learn.npz`` columns. Runs trained before the per-team columns have only the first six;
+``runlog.load_learn`` reads both."""
 
 
 def _finish(

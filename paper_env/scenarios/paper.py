@@ -26,7 +26,8 @@ class PaperScene(Scenario):
     """Prediction or tracking scene, chosen by the config (``PredictionConfig`` etc.)."""
 
     def __init__(self, config: SceneConfig) -> None:
-        c = config
+        self.onset_scale = config.layout_scale  # D26/D27: the penalty onset follows the arena
+        c = config.absolute()  # D26 resolved: lengths and speeds in the arena's units
         self.config = c
         self.n_det = c.n_detectors
         self.n_red = c.n_interferers
@@ -127,10 +128,12 @@ class PaperScene(Scenario):
         det_hits = touch.sum(2)
         tgt_hits = touch.sum(1)
         det_bonus = touch.sum((1, 2))[:, None] if c.collision_credit == "shared" else det_hits
-        det_rew = -0.1 * dist.sum(2) + c.collision_bonus * det_bonus  # Eq. 11 + D16
+        eq11 = dist if c.eq11_targets == "all" else dist[:, :, : self.n_red]  # D28
+        det_rew = -0.1 * eq11.sum(2) + c.collision_bonus * det_bonus  # Eq. 11 + D16
         tgt_rew = 0.9 * dist.sum(1) - c.collision_bonus * tgt_hits  # Eq. 12 + D16
-        if c.arena == "open":
-            tgt_rew -= boundary_penalty(state.pos[:, t])
+        penalty = c.target_boundary_penalty  # D27
+        if penalty == "always" or (penalty == "open_only" and c.arena == "open"):
+            tgt_rew -= boundary_penalty(state.pos[:, t] / self.onset_scale)
         rew = np.concatenate([det_rew, tgt_rew], axis=1)
         infos = {"collisions": np.concatenate([det_hits, tgt_hits], axis=1)}
         if self.n_mut:
