@@ -31,15 +31,21 @@ reproduce: $(STAMP)
 	$(VENV)/bin/reproduce all --jobs $(JOBS) --results $(RESULTS)
 
 ## figures and tables from existing run data, no training
+## (and, where the results folder holds them, the calibration and the calibrated protocol)
 figures: $(STAMP)
 	$(VENV)/bin/reproduce figures --results $(RESULTS)
 	$(VENV)/bin/reproduce tables --results $(RESULTS)
+	if [ -f $(RESULTS)/calibration/screen.csv ]; then \
+		$(VENV)/bin/reproduce calibrate table --results $(RESULTS); fi
+	if [ -d $(RESULTS)/calibrated/runs ]; then \
+		$(VENV)/bin/reproduce calibrate report --results $(RESULTS); fi
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
 
 ## regenerate from the committed run logs and fail if any table or the verdicts changed
 verify-results: figures
-	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md
+	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md \
+		$(RESULTS)/calibration $(RESULTS)/calibrated
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo

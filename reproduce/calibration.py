@@ -217,3 +217,32 @@ def training_plan(results: Path, episodes_override: dict | None = None) -> list[
                 cfg = cfg.with_overrides(episodes_override)
             plan.append((cfg, run_root(results, c)))
     return plan
+
+
+# ----- step 5: the calibrated protocol -------------------------------------------------
+PROTOCOL_SEEDS = tuple(range(10))
+METHODS = ("maddpg", "mptnce")
+
+
+def calibrated_root(results: Path) -> Path:
+    """Where the calibrated protocol's runs live: ``<results>/calibrated/runs/...``."""
+    return Path(results) / "calibrated"
+
+
+def protocol_plan(results: Path, seeds=PROTOCOL_SEEDS) -> list[tuple]:
+    """Both methods x ``seeds`` on each experiment's selected reading (``selection.json``),
+    seed-major like ``reproduce all``."""
+    from .calibration_table import read_selection
+    from .config import ExperimentConfig
+
+    chosen = read_selection(results)
+    missing = [e for e in EXPERIMENTS if e not in chosen]
+    if missing:
+        raise ValueError(f"selection.json has no selected reading for {missing}")
+    root = calibrated_root(results)
+    return [
+        (ExperimentConfig(experiment=e, method=m, seed=s, env=dict(chosen[e]["env"])), root)
+        for s in seeds
+        for e in EXPERIMENTS
+        for m in METHODS
+    ]

@@ -106,9 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=f"regenerate {name} from existing run data")
         common(p, runs=False)
     p = sub.add_parser("calibrate", help="the scene calibration (results/calibration/)")
-    p.add_argument("step", choices=("screen", "train", "status", "table"),
+    p.add_argument("step", choices=("screen", "train", "status", "table", "protocol",
+                                     "protocol-status", "report"),
                    help="screen: scripted envelopes; train: MADDPG on the survivors "
-                        "(resumable); status; table: the calibration table and figure")  # fmt: skip
+                        "(resumable); status; table: the calibration table, figure and "
+                        "selection; protocol: 2 methods x 10 seeds on the selected readings "
+                        "(resumable); report: its tables, figures and README")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
     p = sub.add_parser("bench", help="speed: env, acting, learning, episodes/s vs references")

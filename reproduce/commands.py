@@ -98,6 +98,18 @@ def calibrate(step: str, results: Path, jobs: int) -> int:
         for path in write_calibration(results):
             print(path)
         return 0
+    if step == "report":
+        from .report import make_all
+
+        root = calibration.calibrated_root(results)
+        out = make_all(root / "runs", root)
+        print(f"{out['readme']} ({out['runs']} finished runs)")
+        return 0
+    if step.startswith("protocol"):
+        plan = calibration.protocol_plan(results)
+        if step == "protocol-status":
+            return status(plan, results)
+        return run_all(plan, results, jobs, label="calibrated protocol")
     plan = calibration.training_plan(results)
     if step == "status":
         return status(plan, results)

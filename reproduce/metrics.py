@@ -43,18 +43,30 @@ def team_curves(run: RunLog) -> dict[str, np.ndarray]:
     """Per-episode curves of one run (D21), each float64 ``[episodes]``.
 
     ``overall`` sums every agent's return (PARL's ``episode_reward``), ``detection`` the
-    detectors', ``interference`` the interference agents'. Overall = detection +
-    interference by construction (the paper's 88.6 != 172.97 - 25.45 is noted in D21).
+    detectors', ``interference`` the interference agents' (only the red ones under D28
+    ``red``, see ``interference_members``). Overall = detection + interference by
+    construction (the paper's 88.6 != 172.97 - 25.45 is noted in D21).
     """
     returns = np.asarray(run.returns, dtype=np.float64)
     if returns.ndim != 2 or returns.shape[1] != len(run.teams):
         raise ValueError(
             f"returns must be [episodes, {len(run.teams)} agents], got shape {returns.shape}"
         )
-    out = {"overall": returns.sum(axis=1)}
-    for team in TEAMS:
-        out[team] = returns[:, run.team_mask(team)].sum(axis=1)
+    members = {team: run.team_mask(team) for team in TEAMS}
+    if interference_members(run) == "red":
+        members["interference"] &= np.array([n.startswith("interferer") for n in run.agent_names])
+    out = {"overall": returns[:, members["detection"] | members["interference"]].sum(axis=1)}
+    for team, mask in members.items():
+        out[team] = returns[:, mask].sum(axis=1)
     return out
+
+
+def interference_members(run: RunLog) -> str:
+    """Which targets the Interference curve sums: ``red`` when the run's scene leaves the
+    purple agents out of Eq. 11's sums (D28 ``eq11_targets = red``; Fig. 9c plots the red
+    interference agents), else ``all``. Overall is then detection + red."""
+    env = _run_config(run).get("env", {})
+    return "red" if env.get("eq11_targets") == "red" else "all"
 
 
 def window_means(x: np.ndarray, window: int = DEFAULT_WINDOW) -> np.ndarray:

@@ -15,6 +15,7 @@ from typing import Any
 import pandas as pd
 
 from . import metrics
+from .calibrated_report import calibration_sections
 from .figures import FIGURE_NAMES, write_figures
 from .paper_numbers import PAPER_DIR, paper_claims
 from .run_table import wall_time_summary
@@ -292,6 +293,7 @@ def write_results_readme(
         f"- {v}: {int(counts.get(v, 0))}"
         for v in ("reproduced", "direction only", "not reproduced", "inconclusive", "missing")
     ]
+    out += calibration_sections(results_dir, tables)
     out += [
         "",
         "## Files",

@@ -123,7 +123,7 @@ def train(
         done_this_call += cfg.n_worlds
         if bar is not None:
             bar.update(cfg.n_worlds)
-        if _crossed(before, episode, cfg.episodes // 2):
+        if before < _half(cfg) <= episode:  # once: the final episode is a multiple of it too
             _save_policy(agent, folder / "policy_mid.pt")
         if _crossed(before, episode, cfg.eval_every) and episode < cfg.episodes:
             evals.append({"episode": episode, **_evaluate(agent, cfg, cfg.eval_episodes)})
@@ -145,6 +145,11 @@ def train(
 
 
 # ----------------------------------------------------------------------------------
+def _half(cfg: ExperimentConfig) -> int:
+    """The episode whose policy is Figure 4(b)'s mid-training one."""
+    return max(1, cfg.episodes // 2)
+
+
 def _crossed(before: int, after: int, every: int) -> bool:
     return every > 0 and after // every > before // every
 

@@ -65,6 +65,28 @@ def test_quick_protocol_writes_every_figure_and_table(quick_results):
         assert math.isfinite(evaluation["mean_return"]["overall"])
 
 
+def test_mid_training_policy_is_not_the_final_one(quick_results):
+    # Figure 4(b): the half-way policy must survive the last episode (a multiple of it too)
+    for folder in sorted(
+        p.parent for p in (quick_results / "runs").glob("*/*/seed*/manifest.json")
+    ):
+        mid = (folder / "policy_mid.pt").read_bytes()
+        assert mid != (folder / "policy_final.pt").read_bytes(), folder
+
+
+def test_learn_log_has_per_team_columns(quick_results):
+    from reproduce.runlog import load_learn
+
+    for m in (quick_results / "runs").glob("*/*/seed*/manifest.json"):
+        log = load_learn(m.parent)
+        for stat in ("critic_loss", "actor_loss", "q_mean", "target_mean"):
+            per_team = [log[f"{stat}_{team}"] for team in ("detection", "interference")]
+            assert np.isfinite(per_team).all() and per_team[0].size == log[stat].size > 0
+            assert not np.allclose(per_team[0], per_team[1])
+        own = log["own_critic_loss_detection"]
+        assert np.isfinite(own).all() == ("mptnce" in str(m)), m
+
+
 def test_second_invocation_trains_nothing(quick_results, capsys):
     before = _digest(quick_results / "runs")
     assert main(["all", "--quick", "--results", str(quick_results)]) == 0
