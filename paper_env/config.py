@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -34,9 +35,32 @@ def _positive(name: str, value: Any, *, allow_zero: bool = False) -> None:
         raise ValueError(f"{name} must be a finite number {bound}, got {value!r}")
 
 
-def _count(name: str, value: Any, minimum: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+def _count(name: str, value: Any, minimum: int, maximum: int | None = None) -> None:
+    ok = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if not ok or value < minimum or (maximum is not None and value > maximum):
+        bound = f"in [{minimum}, {maximum}]" if maximum is not None else f">= {minimum}"
+        raise ValueError(f"{name} must be an integer {bound}, got {value!r}")
+
+
+def _flag(name: str, value: Any) -> None:
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be a bool (true or false), got {value!r}")
+
+
+def _plain_ints(obj: Any) -> None:
+    """numpy integers are accepted as counts and stored as ``int`` (JSON and hashes)."""
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if isinstance(v, numbers.Integral) and not isinstance(v, bool | int):
+            object.__setattr__(obj, f.name, int(v))
+
+
+def _physics(value: Any) -> None:
+    if not isinstance(value, PhysicsConfig):
+        raise ValueError(
+            "physics must be a mapping of PhysicsConfig fields (e.g. "
+            f'{{"integrator": "farama"}}), got {value!r}'
+        )
 
 
 class _FromDict:
@@ -116,8 +140,7 @@ class MutationConfig(_FromDict):
     """Upper bound of the radius in ``cumulative`` mode."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"mutation.enabled must be a bool, got {self.enabled!r}")
+        _flag("mutation.enabled", self.enabled)
         _positive("mutation.growth", self.growth)
         if self.growth < 1:
             raise ValueError(f"mutation.growth must be >= 1, got {self.growth!r}")
@@ -213,7 +236,8 @@ class SceneConfig(_FromDict):
         if self.n_interferers + self.n_mutable < 1:
             raise ValueError("n_interferers + n_mutable must be >= 1 (the detectors need a target)")
         _count("n_obstacles", self.n_obstacles, 0)
-        _count("n_hidden", self.n_hidden, 0)
+        # visibility packs each agent's hidden areas into a 64-bit mask (scenarios/base.py)
+        _count("n_hidden", self.n_hidden, 0, 63)
         _count("max_cycles", self.max_cycles, 1)
         _positive("accel", self.accel)
         for name in ("accel_detector", "accel_interference"):
@@ -221,8 +245,14 @@ class SceneConfig(_FromDict):
                 _positive(name, getattr(self, name))
         if self.accel_range is not None:
             rng = self.accel_range
-            if len(rng) != 2 or not all(isinstance(v, int | float) for v in rng):
-                raise ValueError(f"accel_range must be (lo, hi) or None, got {rng!r}")
+            pair = isinstance(rng, tuple | list) and len(rng) == 2
+            if not pair or not all(
+                isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+                for v in rng
+            ):
+                raise ValueError(
+                    f"accel_range must be (lo, hi) of finite numbers or None, got {rng!r}"
+                )
             if not 0 < rng[0] <= rng[1]:
                 raise ValueError(f"accel_range must satisfy 0 < lo <= hi, got {rng!r}")
         _choice("arena", self.arena, ARENAS)
@@ -251,12 +281,19 @@ class SceneConfig(_FromDict):
             "landmark_range",
         ):
             _positive(name, getattr(self, name))
-        if not isinstance(self.continuous_actions, bool):
-            raise ValueError(f"continuous_actions must be a bool, got {self.continuous_actions!r}")
+        _flag("continuous_actions", self.continuous_actions)
         if not isinstance(self.mutation, MutationConfig):
-            raise ValueError(f"mutation must be a MutationConfig, got {type(self.mutation)}")
-        if not isinstance(self.physics, PhysicsConfig):
-            raise ValueError(f"physics must be a PhysicsConfig, got {type(self.physics)}")
+            raise ValueError(
+                f"mutation must be a mapping of MutationConfig fields, got {self.mutation!r}"
+            )
+        _physics(self.physics)
+        m = self.mutation
+        if m.mode == "cumulative" and m.max_radius < self.interferer_radius:
+            raise ValueError(
+                f"mutation.max_radius ({m.max_radius}) must be >= interferer_radius "
+                f"({self.interferer_radius}): cumulative growth would shrink the agents"
+            )
+        _plain_ints(self)
 
     # Fields added after runs were committed: a run whose config leaves them at these
     # defaults keeps the config hash it had before they existed (reproduce/config.py).
@@ -353,6 +390,9 @@ class SimpleTagConfig(_FromDict):
         _count("num_adversaries", self.num_adversaries, 1)
         _count("num_obstacles", self.num_obstacles, 0)
         _count("max_cycles", self.max_cycles, 1)
+        _flag("continuous_actions", self.continuous_actions)
+        _physics(self.physics)
+        _plain_ints(self)
 
 
 @dataclass(frozen=True)
@@ -380,6 +420,9 @@ class WorldCommConfig(_FromDict):
         if self.num_food < 1:
             raise ValueError("num_food must be >= 1 (good agents' reward needs food)")
         _count("max_cycles", self.max_cycles, 1)
+        _flag("continuous_actions", self.continuous_actions)
+        _physics(self.physics)
+        _plain_ints(self)
 
 
 CONFIGS: dict[str, type] = {

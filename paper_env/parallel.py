@@ -119,6 +119,8 @@ class SceneParallelEnv(ParallelEnv):
             return None
         from .render import render_frame
 
+        if self._vec.state is None:
+            raise RuntimeError("call reset() before render()")
         return render_frame(self._vec.scene, self._vec.state, world=0)
 
     def close(self) -> None:

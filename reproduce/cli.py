@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -71,6 +72,26 @@ def _choices(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
     return values
 
 
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
+def _non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="reproduce", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -86,22 +107,40 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--device", default=None, help="torch device: cpu or cuda")
 
     p = sub.add_parser("train", help="train one run")
-    p.add_argument("--experiment", choices=EXPERIMENTS, required=True)
-    p.add_argument("--method", choices=METHODS, required=True)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--experiment",
+        choices=EXPERIMENTS,
+        required=True,
+        help="Section 4.2 prediction or Section 4.3 tracking",
+    )
+    p.add_argument("--method", choices=METHODS, required=True, help="maddpg or mptnce")
+    p.add_argument("--seed", type=_non_negative, default=0, help="run seed (default 0)")
     common(p)
     for name in ("all", "status", "eval"):
         p = sub.add_parser(name, help={"all": "run the whole protocol (resumable)",
                                        "status": "what is done, what remains",
                                        "eval": "re-evaluate finished runs"}[name])  # fmt: skip
-        p.add_argument("--experiments", default=",".join(EXPERIMENTS))
-        p.add_argument("--methods", default=",".join(METHODS))
+        p.add_argument(
+            "--experiments",
+            default=",".join(EXPERIMENTS),
+            help="comma-separated subset of " + ",".join(EXPERIMENTS),
+        )
+        p.add_argument(
+            "--methods",
+            default=",".join(METHODS),
+            help="comma-separated subset of " + ",".join(METHODS),
+        )
         p.add_argument("--seeds", type=parse_seeds, default=None, help=f"default {DEFAULT_SEEDS}")
         common(p)
         if name == "all":
-            p.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
+            p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
         if name == "eval":
-            p.add_argument("--scenes", type=int, default=1000)
+            p.add_argument(
+                "--scenes",
+                type=_positive,
+                default=1000,
+                help="evaluation scenes per run (default 1000)",
+            )
     for name in ("figures", "tables", "compare", "render"):
         p = sub.add_parser(name, help=f"regenerate {name} from existing run data")
         common(p, runs=False)
@@ -113,22 +152,50 @@ def build_parser() -> argparse.ArgumentParser:
                         "selection; protocol: 2 methods x 10 seeds on the selected readings "
                         "(resumable); report: its tables, figures and README")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
-    p.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes)")
+    p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
     p = sub.add_parser("bench", help="speed: env, acting, learning, episodes/s vs references")
-    p.add_argument("--quick", action="store_true")
+    p.add_argument("--quick", action="store_true", help="a seconds-long version")
     p = sub.add_parser("demo", help="render one random episode of each paper scene")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     p.add_argument("--seed", type=int, default=0, help="episode seed")
     return parser
 
 
+FLAGGED = {"experiment": "--experiment", "method": "--method", "seed": "--seed",
+           "quick": "--quick"}  # fmt: skip
+"""Config fields with a flag of their own: ``--set`` may not override them."""
+
+
+def _check_set(overrides: dict, command: str) -> None:
+    taken = sorted(set(overrides) & set(FLAGGED))
+    if taken:
+        flags = ", ".join(FLAGGED[k] + ("s" if command != "train" and k != "quick" else "")
+                          for k in taken)  # fmt: skip
+        raise ValueError(f"--set may not override {taken}: use {flags} instead")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return _dispatch(args)
-    except (ValueError, RuntimeError) as err:
+    except KeyboardInterrupt:
+        print(
+            f"reproduce {args.command}: interrupted. Finished runs are kept; run the same "
+            "command again to resume each unfinished run from its last checkpoint.",
+            file=sys.stderr,
+        )
+        return 130
+    except (ValueError, RuntimeError, OSError) as err:
         print(f"reproduce {args.command}: error: {err}", file=sys.stderr)
         return 2
+
+
+def _check_results(path: Path) -> None:
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--results {path} is a file, not a folder")
+    probe = path if path.exists() else next((p for p in path.parents if p.exists()), Path("."))
+    if not os.access(probe, os.W_OK):
+        raise ValueError(f"--results {path}: {probe} is not writable")
 
 
 def _dispatch(args) -> int:
@@ -145,6 +212,9 @@ def _dispatch(args) -> int:
     if args.command in ("figures", "tables", "compare", "render"):
         return getattr(commands, args.command)(args.results)
     overrides = parse_set(args.set)
+    _check_set(overrides, args.command)
+    if args.command in ("train", "all"):
+        _check_results(args.results)
     if args.device:
         overrides.setdefault("maddpg", {})["device"] = args.device
     if args.command == "train":
@@ -156,8 +226,6 @@ def _dispatch(args) -> int:
     seeds = args.seeds or (parse_seeds("0-1") if args.quick else parse_seeds(DEFAULT_SEEDS))
     plan = commands.protocol(experiments, methods, seeds, args.quick, overrides)
     if args.command == "all":
-        if args.jobs < 1:
-            raise SystemExit(f"--jobs must be >= 1, got {args.jobs}")
         return commands.run_all(plan, args.results, args.jobs)
     if args.command == "status":
         return commands.status(plan, args.results)
@@ -167,15 +235,25 @@ def _dispatch(args) -> int:
 def main_all(argv: list[str] | None = None) -> int:
     """``reproduce-all``: the protocol, then figures, tables, compare and render."""
     parser = argparse.ArgumentParser(prog="reproduce-all", description=main_all.__doc__)
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--jobs", type=int, default=1)
-    parser.add_argument("--results", type=Path, default=Path("results"))
-    parser.add_argument("--seeds", type=parse_seeds, default=None)
+    parser.add_argument("--quick", action="store_true", help="minutes-long shrunken protocol")
+    parser.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
+    parser.add_argument("--results", type=Path, default=Path("results"), help="results folder")
+    parser.add_argument("--seeds", type=parse_seeds, default=None, help=f"default {DEFAULT_SEEDS}")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field of every run, e.g. env.arena=open",
+    )
+    parser.add_argument("--device", default=None, help="torch device: cpu or cuda")
     args = parser.parse_args(argv)
     base = ["--results", str(args.results)] + (["--quick"] if args.quick else [])
     seeds = [] if args.seeds is None else ["--seeds", ",".join(map(str, args.seeds))]
+    extra = [x for item in args.set for x in ("--set", item)]
+    extra += ["--device", args.device] if args.device else []
     after = ("figures", "tables", "compare", "render")
-    commands = [["all", "--jobs", str(args.jobs), *base, *seeds]]
+    commands = [["all", "--jobs", str(args.jobs), *base, *seeds, *extra]]
     commands += [[name, "--results", str(args.results)] for name in after]
     for cmd in commands:
         rc = main(cmd)

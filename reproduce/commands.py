@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -37,7 +38,24 @@ def _init_worker() -> None:
     keep_heap()  # no page faults re-taken every learn round (reproduce/memory.py)
 
 
+def check_device(cfg: ExperimentConfig) -> None:
+    """Before anything is written: a run asked for on a missing GPU fails here, not after
+    its folder holds a config that a retry on the CPU would conflict with."""
+    dev = cfg.maddpg.device
+    if dev.startswith("cuda"):
+        import torch
+
+        index = int(dev.split(":")[1]) if ":" in dev else 0
+        if not torch.cuda.is_available() or index >= torch.cuda.device_count():
+            raise RuntimeError(
+                f"--device {dev}: no such CUDA device here (torch.cuda.is_available() is "
+                f"{torch.cuda.is_available()}, {torch.cuda.device_count()} device(s)); "
+                "use --device cpu"
+            )
+
+
 def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Path:
+    check_device(cfg)
     _init_worker()
     from .train import train
 
@@ -52,6 +70,8 @@ def run_all(plan: list, results: Path, jobs: int, label: str = "protocol") -> in
     from .train import prepare, run_folder
 
     items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
+    for cfg, _ in items[:1]:
+        check_device(cfg)
     todo = []
     for cfg, root in items:
         # read-only check first: refuses conflicting configs before anything trains
@@ -61,7 +81,7 @@ def run_all(plan: list, results: Path, jobs: int, label: str = "protocol") -> in
     if not todo:
         return 0
     bar = tqdm(total=len(todo), desc=label, unit="run", disable=None)
-    failures = 0
+    failures, done, started = 0, 0, time.time()
     if jobs == 1:
         for cfg, root in todo:
             train_one(cfg, root, progress=True)
@@ -78,6 +98,11 @@ def run_all(plan: list, results: Path, jobs: int, label: str = "protocol") -> in
                     failures += 1
                     print(f"run {run_folder(root, cfg)} failed: {err}")
                 bar.update()
+                done += 1
+                if bar.disable:  # no terminal: a plain line per finished run, with the ETA
+                    left = (time.time() - started) / done * (len(todo) - done)
+                    print(f"{label}: {done}/{len(todo)} runs done ({run_folder(root, cfg)}), "
+                          f"ETA {left / 60:.0f} min", flush=True)  # fmt: skip
     bar.close()
     return 1 if failures else 0
 
@@ -119,19 +144,25 @@ def calibrate(step: str, results: Path, jobs: int) -> int:
 def status(plan: list, results: Path) -> int:
     from .train import run_folder
 
-    done, partial, missing, walls = [], [], [], []
+    done, partial, missing, walls, conflicts = [], [], [], [], []
     for item in plan:
         cfg, root = item if isinstance(item, tuple) else (item, Path(results))
         folder = run_folder(root, cfg)
         label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
-        if is_finished(folder):
+        stored = folder / "config.json"
+        if stored.exists() and read_json(stored).get("config_hash") != cfg.hash():
+            conflicts.append(label)
+        elif is_finished(folder):
             done.append(label)
             walls.append(read_json(folder / "manifest.json").get("wall_time_s", 0.0))
         elif (folder / "resume.pt").exists():
             partial.append(label)
         else:
             missing.append(label)
-    print(f"finished {len(done)}, partial {len(partial)}, not started {len(missing)}")
+    print(f"finished {len(done)}, partial {len(partial)}, not started {len(missing)}"
+          + (f", other config {len(conflicts)}" if conflicts else ""))  # fmt: skip
+    for label in conflicts:
+        print(f"  other config (not this plan's run; e.g. --quick differs): {label}")
     for label in partial:
         print(f"  partial: {label}")
     if walls and (partial or missing):
@@ -151,17 +182,29 @@ def eval_runs(plan: list, results: Path, scenes: int) -> int:
     from .runlog import atomic_write_json
     from .train import load_policy, run_folder
 
+    skipped = 0
     for cfg in plan:
         folder = run_folder(results, cfg)
         if not is_finished(folder):
             continue
+        policy = folder / "policy_final.pt"
+        if not policy.exists():
+            skipped += 1
+            print(
+                f"reproduce eval: skipped {folder}: {policy.name} is missing (actors of seeds "
+                "other than 0 are not committed); train the run again to regenerate it: "
+                f"reproduce train --experiment {cfg.experiment} --method {cfg.method} "
+                f"--seed {cfg.seed}",
+                file=sys.stderr,
+            )
+            continue
         dims = VectorEnv(cfg.experiment, config=cfg.scene_config()).obs_dims
-        agent = load_policy(cfg, dims, folder / "policy_final.pt")
+        agent = load_policy(cfg, dims, policy)
         out = evaluate(lambda o, a=agent: a.act(o, explore=False), cfg.scene_config(), scenes,
                        cfg.seed)  # fmt: skip
         atomic_write_json(folder / f"eval_scenes{scenes}.json", out)
         print(folder, out.get("prediction", out.get("tracking")))
-    return 0
+    return 2 if skipped else 0
 
 
 # ----- analysis: figures, tables, verdicts (reproduce/report.py) ---------------------

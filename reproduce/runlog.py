@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -108,9 +109,14 @@ def save_returns(
 
 
 def load_run(folder: Path) -> RunLog:
-    """A finished or partial run; raises ``ValueError`` naming the file if one is corrupted."""
+    """A finished or partial run; raises ``ValueError`` naming the file if one is corrupted
+    or disagrees with the run's config or manifest (episode count, NaN returns)."""
     folder = Path(folder)
-    cfg = read_json(folder / "config.json")
+    cfg_path = folder / "config.json"
+    cfg = read_json(cfg_path)
+    missing = [k for k in ("experiment", "method", "seed", "episodes") if k not in cfg]
+    if not isinstance(cfg, dict) or missing:
+        raise ValueError(f"corrupted run file {cfg_path}: missing field(s) {missing}")
     path = folder / "returns.npz"
     try:
         with np.load(path) as z:
@@ -119,8 +125,19 @@ def load_run(folder: Path) -> RunLog:
                 [str(n) for n in z["agent_names"]],
                 [str(t) for t in z["teams"]],
             )
-    except (OSError, KeyError, ValueError) as err:
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as err:
         raise ValueError(f"corrupted run file {path}: {err}") from err
+    if returns.ndim != 2 or returns.shape[1] != len(names) or not np.isfinite(returns).all():
+        raise ValueError(
+            f"corrupted run file {path}: returns must be finite [episodes, {len(names)}], "
+            f"got shape {returns.shape} with {int((~np.isfinite(returns)).sum())} non-finite"
+        )
+    manifest = folder / "manifest.json"
+    if manifest.exists() and returns.shape[0] != cfg["episodes"]:
+        raise ValueError(
+            f"corrupted run file {path}: {returns.shape[0]} episodes, but {manifest} marks the "
+            f"run finished and {cfg_path} asks for {cfg['episodes']}"
+        )
     evaluation = read_json(folder / "eval.json") if (folder / "eval.json").exists() else {}
     return RunLog(
         experiment=cfg["experiment"],
@@ -155,7 +172,7 @@ def load_learn(folder: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path) as z:
             columns, rows = [str(c) for c in z["columns"]], z["rows"]
-    except (OSError, KeyError, ValueError) as err:
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as err:
         raise ValueError(f"corrupted run file {path}: {err}") from err
     if rows.ndim != 2 or rows.shape[1] != len(columns):
         raise ValueError(f"corrupted run file {path}: rows {rows.shape} for {len(columns)} columns")

@@ -104,6 +104,7 @@ def train(
         episode, wall_before = ck["episode"], ck["wall_s"]
         started_with, resumes = ck["provenance"], ck.get("resumes", 0) + 1
     bar = _bar(cfg, episode, progress)
+    lines = _Lines(cfg, episode, quiet=bar is not None and not bar.disable)
     done_this_call = 0
     while episode < cfg.episodes:
         obs = env.reset()
@@ -123,6 +124,7 @@ def train(
         done_this_call += cfg.n_worlds
         if bar is not None:
             bar.update(cfg.n_worlds)
+        lines.update(episode)
         if before < _half(cfg) <= episode:  # once: the final episode is a multiple of it too
             _save_policy(agent, folder / "policy_mid.pt")
         if _crossed(before, episode, cfg.eval_every) and episode < cfg.episodes:
@@ -152,6 +154,27 @@ def _half(cfg: ExperimentConfig) -> int:
 
 def _crossed(before: int, after: int, every: int) -> bool:
     return every > 0 and after // every > before // every
+
+
+class _Lines:
+    """Plain progress lines (run, episode, ETA) every tenth of the run, where no terminal
+    shows a bar: ``--jobs`` workers, Docker logs, ``make run > log``."""
+
+    def __init__(self, cfg: ExperimentConfig, start: int, quiet: bool) -> None:
+        self.label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
+        self.total, self.start, self.quiet = cfg.episodes, start, quiet
+        self.step = max(1, cfg.episodes // 10)
+        self.next = (start // self.step + 1) * self.step
+        self.t0 = time.time()
+
+    def update(self, episode: int) -> None:
+        if self.quiet or episode < self.next or episode >= self.total:
+            return
+        self.next = (episode // self.step + 1) * self.step
+        rate = (episode - self.start) / max(time.time() - self.t0, 1e-9)
+        eta = (self.total - episode) / max(rate, 1e-9)
+        print(f"{self.label}: episode {episode:,}/{self.total:,} ({100 * episode // self.total}%), "
+              f"{rate:.0f} episodes/s, ETA {eta / 60:.1f} min", flush=True)  # fmt: skip
 
 
 def _bar(cfg: ExperimentConfig, start: int, progress: bool):

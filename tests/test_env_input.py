@@ -160,3 +160,51 @@ def test_set_state_rejects_wrong_shapes():
         setattr(bad, name, getattr(bad, name)[:1])
         with pytest.raises(ValueError, match=f"state.{name} must have shape"):
             env.set_state(bad)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "overrides", "message"),
+    [
+        ("simple_tag", {"continuous_actions": "no"}, "continuous_actions must be a bool"),
+        ("simple_world_comm", {"continuous_actions": "no"}, "continuous_actions must be a bool"),
+        ("simple_tag", {"physics": "farama"}, "physics must be a mapping of PhysicsConfig"),
+        ("simple_world_comm", {"physics": "farama"}, "physics must be a mapping"),
+        ("prediction", {"physics": "farama"}, "physics must be a mapping"),
+        ("prediction", {"n_hidden": 65}, r"n_hidden must be an integer in \[0, 63\]"),
+        ("prediction", {"accel_range": 5}, r"accel_range must be \(lo, hi\) of finite numbers"),
+        ("prediction", {"accel_range": (3.5, float("inf"))}, "accel_range must be"),
+        ("tracking", {"mutation": {"mode": "cumulative", "max_radius": 0.01}},
+         r"mutation.max_radius \(0.01\) must be >= interferer_radius"),
+        ("prediction", {"max_cycles": "25"}, "max_cycles must be an integer >= 1, got '25'"),
+    ],
+)  # fmt: skip
+def test_more_bad_configs_are_rejected_when_built(scenario, overrides, message):
+    from paper_env import parallel_env
+
+    with pytest.raises(ValueError, match=message):
+        parallel_env(scenario, **overrides)
+
+
+def test_numpy_integers_are_counts_and_stored_as_int():
+    from paper_env import make_config
+
+    c = make_config("prediction", {"max_cycles": np.int64(25), "n_hidden": np.int32(2)})
+    assert c.max_cycles == 25 and type(c.max_cycles) is int and type(c.n_hidden) is int
+
+
+def test_render_before_reset_says_so():
+    from paper_env import parallel_env
+
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before render\(\)"):
+        parallel_env("prediction", render_mode="rgb_array").render()
+
+
+def test_nested_list_actions_are_not_read_transposed():
+    # 8 worlds x 8 agents: a nested list must mean the same as the array
+    a = np.random.default_rng(0).uniform(0, 1, (8, 8, 5))
+    results = []
+    for actions in (a, a.tolist()):
+        env = VectorEnv("prediction", n_worlds=8, seed=0)
+        env.reset()
+        results.append(env.step(actions)[1])
+    np.testing.assert_array_equal(results[0], results[1])
