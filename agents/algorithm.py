@@ -35,7 +35,7 @@ draws its own index, as PARL does, so step 1 evaluates every target actor on eve
 agent's minibatch (N² minibatch passes, computed in one batched call per group). With
 ``independent_indices=False`` (a deviation, off by default) all agents share one index:
 target actions are then computed once per round and the N critics' first layers read
-one joint input, computed as a single product (performance.md, items 3 and 5).
+one joint input, computed as a single product (docs/performance.md, items 3 and 5).
 
 MPT-NCE (Section 3.2) differs from MADDPG in exactly two places, overridden in
 ``MPTNCE``: the critic target (Eq. 7, performance discrimination) and the actor
@@ -235,7 +235,7 @@ class MADDPG:
     @torch.no_grad()
     def target_actions(self, next_obs: tuple[Tensor, ...], u: Tensor) -> Tensor:
         """Step 1 for K learners: every target actor on every learner's next observations,
-        batched over each group's agents (performance.md, item 3). One learner's minibatch
+        batched over each group's agents (docs/performance.md, item 3). One learner's minibatch
         at a time keeps the activations in cache (1.3–2x faster here than one product of
         K·B rows, whose 2 MB temporaries leave the cache).
         ``next_obs[g] [K, B, G_g, d]``, ``u [K, B, N, A]`` -> ``[K, B, N, A]`` (K = 1 for a
@@ -272,7 +272,7 @@ class MADDPG:
     ) -> Tensor:
         """``critic_first_layer`` when every critic reads the same joint input
         (``independent_indices=False``): one ``[B, D] @ [D, K·H]`` product for all K
-        critics (performance.md, item 5) -> ``[K, B, H]``."""
+        critics (docs/performance.md, item 5) -> ``[K, B, H]``."""
         k, h = w1.shape[0], w1.shape[2]
 
         def stacked(rows) -> Tensor:  # [K, D_blk, H] -> [D_blk, K·H]
@@ -336,7 +336,7 @@ class MADDPG:
 
         # Actor (Eq. 4): each learner's own action becomes its Gumbel sample. Only those A
         # input columns change, so the critic's first layer is corrected, not recomputed
-        # (performance.md, item 5); the critic enters detached: the actor step leaves it.
+        # (docs/performance.md, item 5); the critic enters detached: the actor step leaves it.
         ctx.actor_params = [
             _leaves(self.model.actors[part.g].params(), part.local) for part in plan.parts
         ]

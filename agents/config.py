@@ -1,7 +1,7 @@
 """Typed, validated configuration of the learners (MADDPG and MPT-NCE).
 
-Every default is PARL's MADDPG number (``shared/design/parl-maddpg.md``) or the paper's
-Table 3 value, read as ``shared/design/interpretation.md`` decides (IDs D1..D15 in the
+Every default is PARL's MADDPG number (``docs/parl-maddpg.md``) or the paper's
+Table 3 value, read as REPRODUCIBILITY.md decides (IDs D1..D15 in the
 field docstrings). Each number is written here once; the rest of ``agents/`` reads it
 from these objects.
 
@@ -113,7 +113,7 @@ class OptimConfig(_FromDict):
 
 @dataclass(frozen=True)
 class MADDPGConfig(_FromDict):
-    """PARL's MADDPG, number by number (parl-maddpg.md), plus the batching choices."""
+    """PARL's MADDPG, number by number (docs/parl-maddpg.md), plus the batching choices."""
 
     _nested = {"optim": OptimConfig}
 

@@ -39,7 +39,7 @@ def mlp_forward(params: Sequence[Tensor], x: Tensor) -> Tensor:
 def mlp_head(params: Sequence[Tensor], pre1: Tensor) -> Tensor:
     """Rest of a stacked MLP from its first pre-activation ``pre1 [G, B, hidden]``.
 
-    Splitting here lets the critics reuse one first-layer product (performance.md, item 5).
+    Splitting here lets the critics reuse one first-layer product (docs/performance.md, item 5).
     """
     h = torch.relu(pre1)  # not in place: callers reuse pre1
     h = torch.baddbmm(params[3].unsqueeze(1), h, params[2]).relu_()

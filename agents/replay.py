@@ -3,7 +3,7 @@
 PARL keeps one ``ReplayMemory`` per agent, appended in lockstep, and every learner
 gathers all agents' rows at its own index. Here the same rows live in one set of arrays
 (``[capacity, ...]``, float32, on the learner's device), so a whole learn round's
-minibatches are a handful of vectorised gathers (performance.md, item 2).
+minibatches are a handful of vectorised gathers (docs/performance.md, item 2).
 
 Storage, per transition (position order, see ``agents/layout.py``):
 ``obs[g] [cap, G_g, obs_dim_g]``, ``act [cap, N, act_dim]``, ``rew [cap, N]``,

@@ -1,7 +1,7 @@
 """Typed, validated configuration of every scene.
 
 Every open choice of the paper is a field here, with the default of
-`interpretation.md` (decision IDs D4, D6, D7, D16-D20 are cited per field).
+REPRODUCIBILITY.md (decision IDs D4, D6, D7, D16-D20 are cited per field).
 Configs are frozen; build variants with ``dataclasses.replace`` or ``from_dict``.
 """
 

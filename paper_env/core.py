@@ -2,7 +2,7 @@
 
 State arrays are ``[worlds, entities, 2]`` with agents first, then landmarks (MPE's
 order). Only agents move; landmarks are static. Numbers and step order follow openai
-MPE's ``core.py`` (see ``scenarios.md``); ``integrator="farama"`` follows mpe2.
+MPE's ``core.py`` (see ``docs/scenarios.md``); ``integrator="farama"`` follows mpe2.
 """
 
 from __future__ import annotations

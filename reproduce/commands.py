@@ -34,7 +34,7 @@ def _init_worker() -> None:
 
     from .memory import keep_heap
 
-    torch.set_num_threads(1)  # one intra-op thread per process (performance.md, item 6)
+    torch.set_num_threads(1)  # one intra-op thread per process (docs/performance.md, item 6)
     keep_heap()  # no page faults re-taken every learn round (reproduce/memory.py)
 
 

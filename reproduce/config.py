@@ -1,7 +1,8 @@
 """One typed config per run: the experiment (prediction or tracking), the method, the seed,
-and every knob of the environment and the learner, with Table 3 and `interpretation.md`
-as defaults. The resolved config is saved with every run and hashed, so the same config
-never trains twice and a changed config never overwrites a finished run silently.
+and every knob of the environment and the learner, with Table 3 and the readings of
+REPRODUCIBILITY.md as defaults. The resolved config is saved with every run and hashed, so
+the same config never trains twice and a changed config never overwrites a finished run
+silently.
 """
 
 from __future__ import annotations

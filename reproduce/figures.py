@@ -79,7 +79,7 @@ def fig_curves(
         return []
     paper = paper_table("table4", paper_dir)
     with sns.axes_style("whitegrid"):
-        fig = Figure(figsize=(13, 3.8), layout="constrained")
+        fig = Figure(figsize=(13, 4.8), layout="constrained")
         axes = fig.subplots(1, 3)
         for ax, curve, letter in zip(axes, metrics.CURVES, "abc", strict=True):
             for method in METHODS:
@@ -89,9 +89,16 @@ def fig_curves(
                 rng = stats.rng_for(rng_seed, "curve", experiment, curve, method)
                 mean, lo, hi = stats.curve_band(curves[curve], rng)
                 x = metrics.window_ends(mean.size, window)
+                never = [
+                    c for c in curves[curve] if metrics.stable_training_time(c, window) is None
+                ]
                 label = f"{METHOD_LABEL[method]} (n={curves[curve].shape[0]})"
                 ax.plot(x, mean, color=COLORS[method], label=label, lw=1.6)
                 ax.fill_between(x, lo, hi, color=COLORS[method], alpha=0.25, lw=0)
+                for k, c in enumerate(never):  # D22: these seeds' curves never became stable
+                    ax.plot(x, c, color=COLORS[method], lw=0.7, ls="--", alpha=0.8,
+                            label=f"{METHOD_LABEL[method]}: {len(never)} seed(s) never stable"
+                            if k == 0 else None)  # fmt: skip
                 p = paper[(experiment, curve)]
                 ax.axhline(
                     getattr(p, method),
@@ -103,10 +110,12 @@ def fig_curves(
             ax.set_title(f"({letter}) {PANEL_TITLE[curve]}")
             ax.set_xlabel("episodes")
             ax.set_ylabel("reward (window mean)")
-        axes[0].legend(fontsize=7, loc="lower right")
+        for ax in axes:
+            ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
         fig.suptitle(
             f"Fig. {PAPER_FIGURE[experiment][0]} redrawn: {experiment} experiment reward "
-            "curves, mean across seeds with 95% bootstrap band"
+            "curves, mean across seeds with 95% bootstrap band\ndashed: single seeds whose "
+            "curve never became stable (D22)"
         )
     return _save(fig, out_dir, FIGURE_NAMES[(experiment, "curves")])
 
@@ -131,10 +140,11 @@ def fig_bars(
     ]
     width = 0.38
     with sns.axes_style("whitegrid"):
-        fig = Figure(figsize=(11, 4), layout="constrained")
+        fig = Figure(figsize=(11, 5), layout="constrained")
         axes = fig.subplots(1, 2)
         for ax, (name, col, title, unit) in zip(axes, panels, strict=True):
             paper = paper_table(name, paper_dir)
+            censored_label = "seed never stable (drawn at the episode budget)"
             for i, method in enumerate(METHODS):
                 offset = (i - 0.5) * width
                 for j, curve in enumerate(metrics.CURVES):
@@ -157,7 +167,16 @@ def fig_bars(
                             label=f"{METHOD_LABEL[method]} (ours, n={s['n']})" if j == 0 else None,
                         )
                         jitter = np.linspace(-0.25, 0.25, x.size) * width
-                        ax.scatter(pos + jitter, x, s=6, color="0.25", zorder=3)
+                        censored = np.zeros(x.size, dtype=bool)
+                        if col == "stable_time":  # D22: never stable, drawn at the budget
+                            censored = ~sm.loc[sel, "reached_stable"].to_numpy(dtype=bool)
+                        dots = "seeds" if (i, j) == (0, 0) else None
+                        ax.scatter((pos + jitter)[~censored], x[~censored], s=6, color="0.25",
+                                   zorder=3, label=dots)  # fmt: skip
+                        if censored.any():
+                            ax.scatter((pos + jitter)[censored], x[censored], s=22, marker="x",
+                                       color="crimson", zorder=5, label=censored_label)  # fmt: skip
+                            censored_label = None
                     p = getattr(paper[(experiment, curve)], method)
                     ax.scatter(
                         pos,
@@ -172,7 +191,7 @@ def fig_bars(
             ax.set_title(title)
             ax.set_ylabel(unit)
             ax.axhline(0, color="0.3", lw=0.8)
-            ax.legend(fontsize=7)
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3)
         fig.suptitle(
             f"Fig. {PAPER_FIGURE[experiment][1]} redrawn: {experiment} experiment, means "
             "across seeds with 95% bootstrap intervals; dots are seeds"

@@ -19,6 +19,7 @@ from PIL import Image, ImageDraw
 
 from paper_env import VectorEnv
 from paper_env.render import render_frame
+from paper_env.scenarios.paper import BLACK, BLUE, GRAY, PURPLE, RED
 
 from .config import ExperimentConfig
 from .runlog import finished_runs, read_json
@@ -39,16 +40,52 @@ def _episode(agent, scene_config, seed: int) -> tuple[list[np.ndarray], bool]:
             return frames, bool(env.state.mutated.any())
 
 
-def _panel(frames: list[np.ndarray], path: Path, labels: list[str]) -> Path:
+def _rgb(c) -> tuple[int, int, int]:
+    return tuple(int(255 * v) for v in c)
+
+
+KEY = (
+    ("blue detection agent", _rgb(BLUE), "disc"),
+    ("red interference agent", _rgb(RED), "disc"),
+    ("purple mutable agent", _rgb(PURPLE), "disc"),
+    ("gray hidden area", _rgb(GRAY), "disc"),
+    ("black obstacle", _rgb(BLACK), "disc"),
+    ("red dashed box (prediction)", (220, 30, 30), "dash"),
+)
+"""The colour key under every panel (the paper's colours, ``paper_env/render.py``)."""
+
+
+def _panel(frames: list[np.ndarray], path: Path, labels: list[str], title: str) -> Path:
+    """Frames side by side with a title (figure, method, seed, scene), a readable label
+    over each frame and the colour key under them."""
+    from PIL import ImageFont
+
+    big, small = ImageFont.load_default(size=22), ImageFont.load_default(size=17)
     h, w = frames[0].shape[:2]
-    img = Image.new("RGB", (w * len(frames), h + 30), (255, 255, 255))
+    top, bottom = 80, 46
+    img = Image.new("RGB", (w * len(frames), h + top + bottom), (255, 255, 255))
     draw = ImageDraw.Draw(img)
+    draw.text((10, 8), title, fill=(0, 0, 0), font=big)
     for i, (f, label) in enumerate(zip(frames, labels, strict=True)):
-        img.paste(Image.fromarray(f), (i * w, 30))
-        draw.text((i * w + 10, 8), label, fill=(0, 0, 0))
+        img.paste(Image.fromarray(f), (i * w, top))
+        draw.text((i * w + 10, 46), label, fill=(0, 0, 0), font=small)
+    x, y = 10, h + top + 12
+    for name, rgb, kind in KEY:
+        if kind == "disc":
+            draw.ellipse([x, y, x + 20, y + 20], fill=rgb, outline=(0, 0, 0))
+        else:
+            for k in range(0, 20, 8):
+                draw.line([(x + k, y + 10), (x + k + 4, y + 10)], fill=rgb, width=3)
+        draw.text((x + 26, y), name, fill=(0, 0, 0), font=small)
+        x += 36 + int(draw.textlength(name, font=small))
     path.parent.mkdir(parents=True, exist_ok=True)
     img.save(path)
     return path
+
+
+def _who(run, scene_seed: int = SCENE_SEED) -> str:
+    method = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}[run.method]
+    return f"{method}, seed {run.seed}, scene seed {scene_seed}"
 
 
 STAGES = ("mid", "final")
@@ -95,9 +132,11 @@ def render_paper_scenes(results: Path) -> list[Path]:
             frames, _ = _episode(agent, cfg.scene_config(), SCENE_SEED)
             written.append(_gif(frames, out / f"fig4_prediction_{stage}.gif"))
             last.append(frames[-1])
-        labels = [f"(a) before training ({run.method}, seed {run.seed})", "(b) mid-training",
-                  "(c) after training"]  # fmt: skip
-        written.append(_panel(last, out / "fig4_prediction_scenes.png", labels))
+        half = cfg.episodes // 2
+        labels = ["(a) before training (episode 0)", f"(b) mid-training (episode {half:,})",
+                  f"(c) after training (episode {cfg.episodes:,})"]  # fmt: skip
+        title = f"Fig. 4 redrawn: prediction experiment, last step of one episode ({_who(run)})"
+        written.append(_panel(last, out / "fig4_prediction_scenes.png", labels, title))
     run, cfg = _policy_run(results, "tracking")
     if run is not None:
         dims = VectorEnv("tracking", config=cfg.scene_config()).obs_dims
@@ -108,14 +147,20 @@ def render_paper_scenes(results: Path) -> list[Path]:
         )
         for fig, sc, want_mutation in (("fig7", off, False), ("fig8", scene, True)):
             frames, mutated = _episode(agent, sc, SCENE_SEED)
+            used = SCENE_SEED
             for seed in range(SCENE_SEED + 1, SCENE_SEED + 200):
                 if mutated == want_mutation or not want_mutation:
                     break
                 frames, mutated = _episode(agent, sc, seed)
+                used = seed
             picks = [frames[0], frames[len(frames) // 2], frames[-1]]
             note = "" if mutated == want_mutation else " (no mutation found in 200 scenes)"
-            labels = [f"(a) start{note}", "(b) mid-episode", "(c) end"]
+            n = len(frames) - 1
+            labels = [f"(a) step 0{note}", f"(b) step {n // 2}", f"(c) step {n}"]
             stem = f"{fig}_tracking_{'mutation' if want_mutation else 'no_mutation'}"
-            written.append(_panel(picks, out / f"{stem}.png", labels))
+            what = "after the purple agents' mutation" if want_mutation else "no mutation"
+            title = (f"Fig. {fig[3:]} redrawn: tracking experiment {2 if want_mutation else 1} "
+                     f"({what}), trained policy ({_who(run, used)})")  # fmt: skip
+            written.append(_panel(picks, out / f"{stem}.png", labels, title))
             written.append(_gif(frames, out / f"{stem}.gif"))
     return written

@@ -114,7 +114,7 @@ def load_run(folder: Path) -> RunLog:
     folder = Path(folder)
     cfg_path = folder / "config.json"
     cfg = read_json(cfg_path)
-    missing = [k for k in ("experiment", "method", "seed", "episodes") if k not in cfg]
+    missing = [k for k in ("experiment", "method", "seed") if k not in cfg]
     if not isinstance(cfg, dict) or missing:
         raise ValueError(f"corrupted run file {cfg_path}: missing field(s) {missing}")
     path = folder / "returns.npz"
@@ -133,11 +133,14 @@ def load_run(folder: Path) -> RunLog:
             f"got shape {returns.shape} with {int((~np.isfinite(returns)).sum())} non-finite"
         )
     manifest = folder / "manifest.json"
-    if manifest.exists() and returns.shape[0] != cfg["episodes"]:
-        raise ValueError(
-            f"corrupted run file {path}: {returns.shape[0]} episodes, but {manifest} marks the "
-            f"run finished and {cfg_path} asks for {cfg['episodes']}"
-        )
+    if manifest.exists():
+        m = read_json(manifest)
+        expected = m.get("episodes", cfg.get("episodes"))
+        if m.get("status") == "finished" and expected is not None and returns.shape[0] != expected:
+            raise ValueError(
+                f"corrupted run file {path}: {returns.shape[0]} episodes, but {manifest} marks "
+                f"the run finished after {expected}"
+            )
     evaluation = read_json(folder / "eval.json") if (folder / "eval.json").exists() else {}
     return RunLog(
         experiment=cfg["experiment"],

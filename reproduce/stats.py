@@ -1,5 +1,5 @@
 """Across-seed statistics: mean, IQM, percentile-bootstrap intervals, probability of
-improvement (what the paper does not report; see interpretation.md, last section).
+improvement (what the paper does not report; see REPRODUCIBILITY.md).
 
 Every function that resamples takes an explicit ``numpy.random.Generator``; ``rng_for``
 derives one from a base seed and the row's name, so a table row's interval depends on

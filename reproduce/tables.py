@@ -275,12 +275,21 @@ def _prediction_row(
 
 
 # ------------------------------------------------------------------------- writing
-def _csv_bytes(df: pd.DataFrame, comments: Sequence[str]) -> bytes:
+def _csv_bytes(df: pd.DataFrame) -> bytes:
+    """Plain CSV (``pandas.read_csv`` reads it with default arguments); the notes that go
+    with each file are in ``tables/README.md``."""
     buf = io.StringIO()
-    for line in comments:
-        buf.write(f"# {line}\n")
     df.to_csv(buf, index=False, float_format="%.4f", na_rep="NA", lineterminator="\n")
     return buf.getvalue().encode()
+
+
+def _notes(notes: dict[str, Sequence[str]]) -> bytes:
+    out = ["# What each table file holds", "",
+           "Written by `reproduce tables`; the CSVs are plain (no comment lines).", ""]  # fmt: skip
+    for name, lines in notes.items():
+        out += [f"## {name}", ""] + [f"- {line}" if i else line for i, line in enumerate(lines)]
+        out.append("")
+    return "\n".join(out).encode()
 
 
 def _fmt(x: Any, digits: int) -> str:
@@ -376,6 +385,7 @@ TABLE_FILES = (
     "prediction_rate.md",
     "seed_metrics.csv",
     "runs.csv",
+    "README.md",
 )
 """What ``write_tables`` writes, in order."""
 
@@ -410,15 +420,21 @@ def write_tables(
         "table4": ("Table 4: stable reward values (D23)", 2),
         "table5": ("Table 5: stable training times in episodes (D22)", 0),
     }
+    notes: dict[str, Sequence[str]] = {}
     for name, (title, digits) in titles.items():
-        atomic_write_bytes(out_dir / f"{name}.csv", _csv_bytes(frames[name], VERDICT_RULES))
+        atomic_write_bytes(out_dir / f"{name}.csv", _csv_bytes(frames[name]))
         md = compare_markdown(frames[name], title, digits)
         atomic_write_bytes(out_dir / f"{name}.md", md.encode())
+        notes[f"{name}.csv"] = (f"{title}.", *VERDICT_RULES)
     pr = frames["prediction_rate"]
-    atomic_write_bytes(out_dir / "prediction_rate.csv", _csv_bytes(pr, PREDICTION_RULES))
+    atomic_write_bytes(out_dir / "prediction_rate.csv", _csv_bytes(pr))
     atomic_write_bytes(out_dir / "prediction_rate.md", prediction_markdown(pr).encode())
-    sm_comment = ("Per-seed values behind table4/table5 (D21-D23).",)
-    atomic_write_bytes(out_dir / "seed_metrics.csv", _csv_bytes(sm, sm_comment))
-    runs_comment = ("One row per finished run, from its manifest.json (wall time in seconds).",)
-    atomic_write_bytes(out_dir / "runs.csv", _csv_bytes(frames["runs"], runs_comment))
+    notes["prediction_rate.csv"] = PREDICTION_RULES
+    atomic_write_bytes(out_dir / "seed_metrics.csv", _csv_bytes(sm))
+    notes["seed_metrics.csv"] = ("Per-seed values behind table4/table5 (D21-D23).",)
+    atomic_write_bytes(out_dir / "runs.csv", _csv_bytes(frames["runs"]))
+    notes["runs.csv"] = (
+        "One row per finished run, from its manifest.json (wall time in seconds).",
+    )
+    atomic_write_bytes(out_dir / "README.md", _notes(notes))
     return frames

@@ -22,7 +22,7 @@ from agents import (
 
 def test_defaults_are_parl_numbers_and_table3() -> None:
     c, o, m = MADDPGConfig(), OptimConfig(), MPTNCEConfig()
-    # parl-maddpg.md "Numbers" and D1-D4, D8, D14, D15
+    # docs/parl-maddpg.md "Numbers" and D1-D4, D8, D14, D15
     assert (o.actor_lr, o.critic_lr, o.adam_betas, o.adam_eps) == (0.01, 0.01, (0.9, 0.999), 1e-8)
     assert (o.grad_clip, o.clip_mode) == (0.5, "per_tensor")
     assert (c.gamma, c.tau, c.batch_size, c.buffer_size) == (0.95, 0.01, 1024, 100_000)

@@ -1,6 +1,6 @@
 """MPT-NCE with alpha=1, delta=0, beta=1, phi=0 (default target form) IS MADDPG.
 
-interpretation.md's general rule: the same losses, gradients and updated weights on the
+REPRODUCIBILITY.md's general rule: the same losses, gradients and updated weights on the
 same batch and seed, exactly (``torch.equal``, no tolerance), for every D10 / D11
 variant and both update orders.
 """

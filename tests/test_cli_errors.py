@@ -94,7 +94,7 @@ def test_read_only_results_folder(monkeypatch, tmp_path, capsys):
         ("truncated", r"corrupted run file .*returns.npz"),
         ("empty_config", r"corrupted run file .*config.json: missing field\(s\)"),
         ("nan", r"returns must be finite .* 1 non-finite"),
-        ("short", r"10 episodes, but .*manifest.json marks the run finished"),
+        ("short", r"10 episodes, but .*manifest.json marks the run finished after 48"),
     ],
 )
 def test_damaged_run_files_are_refused_naming_the_file(results, damage, message, capsys):

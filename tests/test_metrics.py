@@ -167,7 +167,7 @@ def test_claims_quote_their_sources_and_match_the_tables():
 # ------------------------------------------------------------------------ D24
 def test_clopper_pearson_known_values():
     lo, hi = clopper_pearson(92, 100)
-    assert (round(lo, 3), round(hi, 3)) == (0.848, 0.965)  # interpretation.md D24
+    assert (round(lo, 3), round(hi, 3)) == (0.848, 0.965)  # REPRODUCIBILITY.md D24
     lo, hi = clopper_pearson(5, 10)
     assert (round(lo, 4), round(hi, 4)) == (0.1871, 0.8129)  # textbook value
     for k, n in ((0, 10), (10, 10), (3, 17), (917, 1000)):

@@ -48,7 +48,7 @@ def test_quick_protocol_writes_every_figure_and_table(quick_results):
         for ext in ("csv", "md"):
             assert (quick_results / "tables" / f"{name}.{ext}").stat().st_size > 0
     for name in ("table4", "table5"):
-        df = pd.read_csv(quick_results / "tables" / f"{name}.csv", comment="#")
+        df = pd.read_csv(quick_results / "tables" / f"{name}.csv")
         assert len(df) == 6  # 2 experiments x 3 curves
         assert df["verdict"].notna().all() and (df["verdict"].str.len() > 0).all()
         numeric = df.select_dtypes("number").to_numpy()

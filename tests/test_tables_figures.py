@@ -195,10 +195,11 @@ def test_written_tables_carry_the_rules_and_are_byte_identical(better):
         assert (a / "tables" / name).read_bytes() == (b / "tables" / name).read_bytes(), name
     assert (a / "README.md").read_bytes() == (b / "README.md").read_bytes()
     text = (a / "tables" / "table4.csv").read_text()
+    assert not text.startswith("#")  # plain CSV: the rules are in tables/README.md
     for rule in tables.VERDICT_RULES:
-        assert f"# {rule}\n" in text
+        assert rule in (a / "tables" / "README.md").read_text()
         assert rule in (a / "tables" / "table4.md").read_text()
-    back = pd.read_csv(a / "tables" / "table5.csv", comment="#")
+    back = pd.read_csv(a / "tables" / "table5.csv")
     assert list(back["verdict"]) == ["reproduced"] * 6
     assert "13000.0000" not in text and ".0000," in text  # fixed %.4f floats
 
@@ -287,7 +288,7 @@ def test_cli_entry_points_write_the_same_tables_and_link_only_drawn_figures(bett
 
 def test_runs_table_and_wall_times_come_from_the_manifests(better):
     tmp, _, _ = better
-    df = pd.read_csv(tmp / "a" / "results" / "tables" / "runs.csv", comment="#")
+    df = pd.read_csv(tmp / "a" / "results" / "tables" / "runs.csv")
     assert len(df) == 4 * SEEDS
     assert list(df["seed"][:SEEDS]) == list(range(SEEDS))  # sorted: prediction maddpg first
     assert list(df["wall_time_s"][:SEEDS]) == [600.0 + 10 * s for s in range(SEEDS)]
@@ -391,3 +392,12 @@ def test_no_runs_at_all_still_writes_every_table(tmp_path):
 )
 def test_verdict_rules(lo, hi, paper, n, want):
     assert tables.verdict(lo, hi, paper, n, 10) == want
+
+
+def test_every_committed_csv_reads_with_default_arguments():
+    root = Path(__file__).resolve().parents[1] / "results"
+    paths = sorted(root.rglob("*.csv"))
+    assert len(paths) >= 8
+    for path in paths:
+        df = pd.read_csv(path)
+        assert len(df.columns) > 1 and not any(str(c).startswith("#") for c in df.columns), path

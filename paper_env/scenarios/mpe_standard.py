@@ -2,7 +2,7 @@
 
 They serve as a step-for-step check of the core against ``mpe2`` (with the ``farama``
 integrator and action sign) and as benchmarks the field already knows.
-Constants are MPE's (``scenarios.md``); the arena is open, as in MPE.
+Constants are MPE's (``docs/scenarios.md``); the arena is open, as in MPE.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Plain per-agent MADDPG and MPT-NCE: one ``nn.Module`` per network, PARL's loop order.
 
-Written from ``shared/design/parl-maddpg.md`` (and ``interpretation.md`` D9–D11, D14) as
+Written from ``docs/parl-maddpg.md`` (and REPRODUCIBILITY.md's D9–D11, D14) as
 directly as possible, with no batching across agents and no shared first layer, so that
 the batched code in ``agents/`` can be checked against it (tests) and timed beside it
 (``tests/benchmarks/agents.py``). Per agent, one learn call is PARL's:
