@@ -8,12 +8,12 @@ OUT ?= out
 JOBS ?= 2
 RESULTS ?= results
 
-.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops clean
+.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops docker-check clean
 
-$(STAMP): pyproject.toml constraints.txt
+$(STAMP): pyproject.toml constraints.txt constraints-cuda.txt
 	$(PYTHON_BIN) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[test]'
+	$(PY) -m pip install --quiet -c constraints.txt -c constraints-cuda.txt -e '.[test]'
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -78,6 +78,11 @@ bench-loop: $(STAMP)
 ## one learn round, op by op and matmul shape by shape (ms and GFLOP/s)
 bench-ops: $(STAMP)
 	$(PY) -m tests.benchmarks.learn_ops
+
+## build the image and run the quick pipeline in a container (starts dockerd if needed;
+## builds a local Debian base with debootstrap unless BASE=<image> is given)
+docker-check:
+	bash tests/docker_check.sh
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache

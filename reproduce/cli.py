@@ -153,6 +153,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(resumable); report: its tables, figures and README")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
+    p = sub.add_parser("regenerate-mid", help="retrain seed 0's runs to half-way for "
+                       "their mid-training policy (Fig. 4b), checking the returns")  # fmt: skip
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
+    p.add_argument("--seed", type=_non_negative, default=0, help="which seed's runs (default 0)")
+    p.add_argument("--jobs", type=_positive, default=2, help="runs in parallel (processes)")
     p = sub.add_parser("bench", help="speed: env, acting, learning, episodes/s vs references")
     p.add_argument("--quick", action="store_true", help="a seconds-long version")
     p = sub.add_parser("demo", help="render one random episode of each paper scene")
@@ -207,6 +212,15 @@ def _dispatch(args) -> int:
         return 0
     if args.command == "bench":
         return commands.bench(quick=args.quick)
+    if args.command == "regenerate-mid":
+        from .mid_policy import regenerate_all
+
+        folders = sorted(
+            p.parent for p in args.results.glob(f"runs/*/*/seed{args.seed}/manifest.json")
+        )
+        if not folders:
+            raise ValueError(f"no finished seed-{args.seed} runs under {args.results}/runs")
+        return regenerate_all(folders, args.jobs)
     if args.command == "calibrate":
         return commands.calibrate(args.step, args.results, args.jobs)
     if args.command in ("figures", "tables", "compare", "render"):

@@ -4,11 +4,16 @@ each row quoting the table row or sentence it was transcribed from)."""
 from __future__ import annotations
 
 import csv
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
-PAPER_DIR = Path(__file__).resolve().parents[1] / "results" / "paper"
-"""``results/paper/`` of this checkout."""
+PAPER_DIR = Path(
+    os.environ.get("REPRODUCE_PAPER_DIR")
+    or Path(__file__).resolve().parents[1] / "results" / "paper"
+)
+"""``results/paper/`` of this checkout, or ``$REPRODUCE_PAPER_DIR`` (the Docker image keeps a
+copy outside ``/app/results``, so a host folder mounted there cannot hide it)."""
 VALUE_COLUMN = {"table4": "stable_reward", "table5": "stable_training_time"}
 
 

@@ -323,6 +323,9 @@ _LOADED_COMMIT = _git("rev-parse", "HEAD")
 _LOADED_DIRTY = bool(
     _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
 )
+if not _LOADED_COMMIT:  # no git or no .git (the Docker image): the commit baked in at build
+    _LOADED_COMMIT = os.environ.get("REPRODUCE_COMMIT", "")
+    _LOADED_DIRTY = os.environ.get("REPRODUCE_DIRTY", "") == "true"
 
 
 def provenance(device: str = "cpu") -> dict:

@@ -266,3 +266,21 @@ def test_bench_runs_beside_the_reference(capsys):
     assert main(["bench", "--quick"]) == 0
     out = capsys.readouterr().out
     assert out.count("per-agent reference (mpe2 + PARL)") == 2 and out.count("speed-up") == 2
+
+
+def test_regenerated_mid_policy_is_the_half_way_one(tmp_path):
+    from reproduce.mid_policy import regenerate
+
+    cfg = _cfg(seed=4)
+    folder = train(cfg, tmp_path / "a", progress=False)
+    true_mid = (folder / "policy_mid.pt").read_bytes()
+    # a run from before the fix: its mid file holds the final policy
+    (folder / "policy_mid.pt").write_bytes((folder / "policy_final.pt").read_bytes())
+    assert "returns equal for 24 episodes" in regenerate(folder)
+    assert (folder / "policy_mid.pt").read_bytes() == true_mid
+    with np.load(folder / "returns.npz") as z:
+        returns = dict(z)
+    returns["returns"][3, 0] += 1.0  # returns that this config does not produce
+    np.savez_compressed(folder / "returns.npz", **returns)
+    with pytest.raises(RuntimeError, match="differ from the committed returns"):
+        regenerate(folder)
