@@ -92,6 +92,17 @@ def _non_negative(text: str) -> int:
     return value
 
 
+def _launcher_args(p) -> None:
+    p.add_argument(
+        "--launcher",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool of --jobs; ray: one Ray task per run",
+    )
+    p.add_argument("--address", default=None,
+                   help="Ray cluster to join (auto or HOST:PORT); default: a new one")  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="reproduce", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -133,7 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seeds", type=parse_seeds, default=None, help=f"default {DEFAULT_SEEDS}")
         common(p)
         if name == "all":
-            p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
+            p.add_argument("--jobs", type=_positive, default=1,
+                           help="runs in parallel (processes; local launcher)")  # fmt: skip
+            _launcher_args(p)
         if name == "eval":
             p.add_argument(
                 "--scenes",
@@ -153,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(resumable); report: its tables, figures and README")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
+    _launcher_args(p)
     p = sub.add_parser("regenerate-mid", help="retrain seed 0's runs to half-way for "
                        "their mid-training policy (Fig. 4b), checking the returns")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
@@ -222,7 +236,8 @@ def _dispatch(args) -> int:
             raise ValueError(f"no finished seed-{args.seed} runs under {args.results}/runs")
         return regenerate_all(folders, args.jobs)
     if args.command == "calibrate":
-        return commands.calibrate(args.step, args.results, args.jobs)
+        return commands.calibrate(args.step, args.results, args.jobs, args.launcher,
+                                  args.address)  # fmt: skip
     if args.command in ("figures", "tables", "compare", "render"):
         return getattr(commands, args.command)(args.results)
     overrides = parse_set(args.set)
@@ -240,7 +255,10 @@ def _dispatch(args) -> int:
     seeds = args.seeds or (parse_seeds("0-1") if args.quick else parse_seeds(DEFAULT_SEEDS))
     plan = commands.protocol(experiments, methods, seeds, args.quick, overrides)
     if args.command == "all":
-        return commands.run_all(plan, args.results, args.jobs)
+        if args.address and args.launcher != "ray":
+            raise ValueError("--address needs --launcher ray")
+        return commands.run_all(plan, args.results, args.jobs, launcher=args.launcher,
+                                address=args.address)  # fmt: skip
     if args.command == "status":
         return commands.status(plan, args.results)
     return commands.eval_runs(plan, args.results, args.scenes)
@@ -261,11 +279,13 @@ def main_all(argv: list[str] | None = None) -> int:
         help="override a config field of every run, e.g. env.arena=open",
     )
     parser.add_argument("--device", default=None, help="torch device: cpu or cuda")
+    _launcher_args(parser)
     args = parser.parse_args(argv)
     base = ["--results", str(args.results)] + (["--quick"] if args.quick else [])
     seeds = [] if args.seeds is None else ["--seeds", ",".join(map(str, args.seeds))]
     extra = [x for item in args.set for x in ("--set", item)]
     extra += ["--device", args.device] if args.device else []
+    extra += ["--launcher", args.launcher] + (["--address", args.address] if args.address else [])
     after = ("figures", "tables", "compare", "render")
     commands = [["all", "--jobs", str(args.jobs), *base, *seeds, *extra]]
     commands += [[name, "--results", str(args.results)] for name in after]

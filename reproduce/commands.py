@@ -62,11 +62,18 @@ def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Pa
     return train(cfg, results, progress=progress)
 
 
-def run_all(plan: list, results: Path, jobs: int, label: str = "protocol") -> int:
-    """Train every run of ``plan`` not yet finished, ``jobs`` processes at a time. A plan
-    item is a config (trained under ``results``) or a ``(config, results_root)`` pair."""
-    from tqdm import tqdm
-
+def run_all(
+    plan: list,
+    results: Path,
+    jobs: int,
+    label: str = "protocol",
+    launcher: str = "local",
+    address: str | None = None,
+) -> int:
+    """Train every run of ``plan`` not yet finished: ``jobs`` local processes at a time, or
+    one Ray task per run (``launcher="ray"``, ``reproduce/launch_ray.py``). A plan item is
+    a config (trained under ``results``) or a ``(config, results_root)`` pair. A run that
+    another driver is training (its folder's lock is held) is skipped, not failed."""
     from .train import prepare, run_folder
 
     items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
@@ -80,34 +87,88 @@ def run_all(plan: list, results: Path, jobs: int, label: str = "protocol") -> in
     print(f"{label}: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
     if not todo:
         return 0
-    bar = tqdm(total=len(todo), desc=label, unit="run", disable=None)
-    failures, done, started = 0, 0, time.time()
-    if jobs == 1:
+    progress = Progress(label, len(todo), slots=jobs)
+    if launcher == "ray":
+        from .launch_ray import run_ray
+
+        run_ray(todo, progress, address)
+    elif jobs == 1:
         for cfg, root in todo:
-            train_one(cfg, root, progress=True)
-            bar.update()
+            progress.started()
+            progress.finished(cfg, root, _call(train_one, cfg, root, True))
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
                                  initializer=_init_worker) as pool:  # fmt: skip
-            futures = {pool.submit(train_one, c, r, False): (c, r) for c, r in todo}
+            futures = {pool.submit(_call, train_one, c, r, False): (c, r) for c, r in todo}
+            progress.started(min(jobs, len(todo)))
             for fut in as_completed(futures):
-                cfg, root = futures[fut]
-                try:
-                    fut.result()
-                except Exception as err:  # one failed run must not take the others down
-                    failures += 1
-                    print(f"run {run_folder(root, cfg)} failed: {err}")
-                bar.update()
-                done += 1
-                if bar.disable:  # no terminal: a plain line per finished run, with the ETA
-                    left = (time.time() - started) / done * (len(todo) - done)
-                    print(f"{label}: {done}/{len(todo)} runs done ({run_folder(root, cfg)}), "
-                          f"ETA {left / 60:.0f} min", flush=True)  # fmt: skip
-    bar.close()
-    return 1 if failures else 0
+                progress.finished(*futures[fut], fut.result())
+    return progress.close()
 
 
-def calibrate(step: str, results: Path, jobs: int) -> int:
+def _call(fn, cfg, root, flag):
+    """``fn(cfg, root, flag)``, its failure returned rather than raised: one failed run
+    must not take the others down."""
+    from .runlog import RunBusy
+
+    try:
+        fn(cfg, root, flag)
+        return None
+    except RunBusy as err:
+        return err
+    except Exception as err:  # noqa: BLE001 (reported per run, then the exit code says so)
+        return RuntimeError(f"{type(err).__name__}: {err}")
+
+
+class Progress:
+    """The protocol's progress (runs finished, running, queued; ETA): a bar in a terminal,
+    plain lines otherwise (Docker logs, ``make run > log``)."""
+
+    def __init__(self, label: str, total: int, slots: int) -> None:
+        from tqdm import tqdm
+
+        self.label, self.total, self.slots = label, total, max(1, slots)
+        self.done = self.running = self.failures = self.busy = 0
+        self.t0 = time.time()
+        self.bar = tqdm(total=total, desc=label, unit="run", disable=None)
+
+    def started(self, n: int = 1) -> None:
+        self.running += n
+
+    def finished(self, cfg, root, error: Exception | None) -> None:
+        from .runlog import RunBusy
+        from .train import run_folder
+
+        folder = run_folder(root, cfg)
+        self.done += 1
+        self.running = max(0, self.running - 1)
+        if isinstance(error, RunBusy):
+            self.busy += 1
+            print(f"run {folder} skipped: {error}", flush=True)
+        elif error is not None:
+            self.failures += 1
+            print(f"run {folder} failed: {error}", flush=True)
+        queued = self.total - self.done - self.running
+        if queued > 0:
+            self.running += 1  # the next queued run takes the freed slot
+            queued -= 1
+        self.bar.update()
+        if self.bar.disable:
+            eta = (time.time() - self.t0) / self.done * (self.total - self.done)
+            print(f"{self.label}: {self.done}/{self.total} finished, {self.running} running, "
+                  f"{queued} queued; ETA {eta / 60:.0f} min ({folder})", flush=True)  # fmt: skip
+
+    def close(self) -> int:
+        self.bar.close()
+        if self.busy:
+            print(f"{self.label}: {self.busy} run(s) were being trained by another driver; "
+                  "run the command again once it is done")  # fmt: skip
+        return 1 if self.failures else 0
+
+
+def calibrate(
+    step: str, results: Path, jobs: int, launcher: str = "local", address: str | None = None
+) -> int:
     """``reproduce calibrate``: the pre-registered scene calibration (reproduce/calibration.py)."""
     from . import calibration
 
@@ -134,11 +195,11 @@ def calibrate(step: str, results: Path, jobs: int) -> int:
         plan = calibration.protocol_plan(results)
         if step == "protocol-status":
             return status(plan, results)
-        return run_all(plan, results, jobs, label="calibrated protocol")
+        return run_all(plan, results, jobs, "calibrated protocol", launcher, address)
     plan = calibration.training_plan(results)
     if step == "status":
         return status(plan, results)
-    return run_all(plan, results, jobs, label="calibration")
+    return run_all(plan, results, jobs, "calibration", launcher, address)
 
 
 def status(plan: list, results: Path) -> int:

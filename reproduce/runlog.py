@@ -20,6 +20,7 @@ or the new file, never half of one.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -180,3 +181,33 @@ def load_learn(folder: Path) -> dict[str, np.ndarray]:
     if rows.ndim != 2 or rows.shape[1] != len(columns):
         raise ValueError(f"corrupted run file {path}: rows {rows.shape} for {len(columns)} columns")
     return {c: rows[:, i] for i, c in enumerate(columns)}
+
+
+class RunBusy(RuntimeError):
+    """Another process holds the run folder's lock: it is training that run now."""
+
+
+@contextlib.contextmanager
+def run_lock(folder: Path):
+    """An exclusive lock on a run folder (``.lock``, holding the owner's host and pid) for
+    as long as one process trains it: two drivers on one results folder never train the
+    same run at once. ``flock`` is released by the kernel when its process dies, so a
+    killed run is free to be resumed. (On NFS, flock works only where the server supports
+    it; use one driver per results folder there.)"""
+    import fcntl
+    import socket
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 200, 0).decode(errors="replace").strip() or "unknown"
+            raise RunBusy(f"{folder} is being trained by another process ({owner})") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{socket.gethostname()} pid {os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)

@@ -33,6 +33,7 @@ from .runlog import (
     atomic_write_json,
     is_finished,
     read_json,
+    run_lock,
     save_returns,
 )
 
@@ -83,8 +84,15 @@ def train(
     this call (tests use it to prove that resuming gives the same result).
     """
     folder = run_folder(results, cfg)
+    if prepare(folder, cfg, create=False) == "finished":  # also refuses another config
+        return folder
+    with run_lock(folder):  # RunBusy if another process is training this run
+        return _train(cfg, folder, progress, stop_after)
+
+
+def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int | None) -> Path:
     state = prepare(folder, cfg)
-    if state == "finished":
+    if state == "finished":  # finished by another process while this one waited
         return folder
     started = time.time()
     env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
@@ -323,8 +331,10 @@ _LOADED_COMMIT = _git("rev-parse", "HEAD")
 _LOADED_DIRTY = bool(
     _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
 )
-if not _LOADED_COMMIT:  # no git or no .git (the Docker image): the commit baked in at build
-    _LOADED_COMMIT = os.environ.get("REPRODUCE_COMMIT", "")
+if os.environ.get("REPRODUCE_COMMIT"):
+    # set where the checkout is not at hand: the Docker image (the commit baked in at build)
+    # and Ray workers (the driver's commit, reproduce/launch_ray.py)
+    _LOADED_COMMIT = os.environ["REPRODUCE_COMMIT"]
     _LOADED_DIRTY = os.environ.get("REPRODUCE_DIRTY", "") == "true"
 
 

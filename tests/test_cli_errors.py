@@ -148,7 +148,8 @@ def test_every_option_has_help_and_reproduce_all_takes_set_and_device(monkeypatc
     seen = []
     monkeypatch.setattr("reproduce.cli.main", lambda argv: seen.append(argv) or 0)
     assert main_all(["--quick", "--set", "env.arena=open", "--device", "cpu"]) == 0
-    assert seen[0][-4:] == ["--set", "env.arena=open", "--device", "cpu"]
+    argv = " ".join(seen[0])
+    assert "--set env.arena=open --device cpu --launcher local" in argv
 
 
 def test_config_json_of_a_finished_run_is_untouched_by_a_refused_config(results):

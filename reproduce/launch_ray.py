@@ -1,0 +1,76 @@
+"""``reproduce all --launcher ray``: every run a Ray task (one CPU and one torch thread, or
+one GPU with ``--device cuda``), writing to the same run store as the local launcher.
+
+A cluster needs only a results folder that every node sees at the same path (NFS, a
+mounted bucket): the code reaches the workers through Ray's runtime environment
+(``py_modules``: the three packages, not the results), and each run's lock, checkpoints
+and files live in its run folder. A worker killed mid-run is retried by Ray (up to
+``MAX_RETRIES`` times) and the run resumes from its last checkpoint; a driver started
+again skips finished runs and resumes the others; a run another driver is training is
+skipped (``runlog.run_lock``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+MAX_RETRIES = 3
+"""Ray's retries of a task whose worker died (system failures; a run's own errors are
+reported, not retried)."""
+
+
+def _train_task(cfg, root: str) -> Exception | None:
+    from .commands import _call, train_one
+
+    return _call(train_one, cfg, Path(root), False)
+
+
+def _init(address: str | None) -> None:
+    import ray
+
+    import agents
+    import paper_env
+    import reproduce
+
+    from .train import provenance
+
+    prov = provenance()
+    runtime_env = {
+        "py_modules": [paper_env, agents, reproduce],
+        # the workers have no checkout: they record the driver's code in their manifests
+        "env_vars": {
+            "OMP_NUM_THREADS": "1",
+            "REPRODUCE_COMMIT": prov["commit"],
+            "REPRODUCE_DIRTY": "true" if prov["dirty"] else "false",
+        },
+    }
+    if ray.is_initialized():  # a caller (or a test) started or joined a cluster already
+        return
+    ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+
+
+def run_ray(todo: list, progress, address: str | None = None) -> None:
+    """Submit every ``(config, results_root)`` of ``todo`` as a task; report each as it
+    finishes through ``progress`` (``commands.Progress``)."""
+    import ray
+
+    _init(address)
+    cpus = int(ray.cluster_resources().get("CPU", 1))
+    progress.slots = cpus
+    task = ray.remote(_train_task)
+    pending = {}
+    for cfg, root in todo:
+        gpu = cfg.maddpg.device.startswith("cuda")
+        opts = {"num_cpus": 1, "num_gpus": 1 if gpu else 0, "max_retries": MAX_RETRIES}
+        ref = task.options(**opts).remote(cfg, str(Path(root).resolve()))
+        pending[ref] = (cfg, root)
+    progress.started(min(cpus, len(todo)))
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        for ref in ready:
+            cfg, root = pending.pop(ref)
+            try:
+                error = ray.get(ref)
+            except Exception as err:  # noqa: BLE001 (the worker died more than MAX_RETRIES times)
+                error = RuntimeError(f"{type(err).__name__}: {err}")
+            progress.finished(cfg, root, error)
