@@ -38,8 +38,9 @@ class Candidate:
 
     @property
     def departures(self) -> int:
-        """Fields changed from the default reading (the selection's tie-break)."""
-        return len(self.env) + (self.interference != "all")
+        """Scene fields changed from the default reading (the selection's tie-break; the
+        red Interference curve goes with ``eq11_targets`` and is not counted again)."""
+        return len(self.env)
 
 
 def _c(name, experiment, env, why, interference="all") -> Candidate:
@@ -239,6 +240,12 @@ def protocol_plan(results: Path, seeds=PROTOCOL_SEEDS) -> list[tuple]:
     missing = [e for e in EXPERIMENTS if e not in chosen]
     if missing:
         raise ValueError(f"selection.json has no selected reading for {missing}")
+    early = [e for e in EXPERIMENTS if chosen[e].get("provisional", True)]
+    if early:
+        raise ValueError(
+            f"the selection for {early} is provisional: some calibration runs are unfinished "
+            "(reproduce calibrate status; then reproduce calibrate table)"
+        )
     root = calibrated_root(results)
     return [
         (ExperimentConfig(experiment=e, method=m, seed=s, env=dict(chosen[e]["env"])), root)

@@ -37,7 +37,8 @@ def _seed_rows(c: cal.Candidate, results: Path) -> list[dict]:
             continue
         m = metrics.run_metrics(run)
         n_d = sum(t == "detection" for t in run.teams)
-        n_t = len(run.teams) - n_d if metrics.interference_members(run) == "all" else 1
+        red = sum(n.startswith("interferer") for n in run.agent_names)
+        n_t = len(run.teams) - n_d if metrics.interference_members(run) == "all" else red
         d, i = m["detection"]["stable_reward"], m["interference"]["stable_reward"]
         out.append(
             {
@@ -109,7 +110,9 @@ def calibration_frame(results: Path) -> pd.DataFrame:
 
 def selection(df: pd.DataFrame) -> dict:
     """Each experiment's selected reading: overrides, curve, loss, matched, and the
-    cross-experiment check (the same overrides' loss in the other experiment)."""
+    cross-experiment check (the same overrides' loss in the other experiment).
+    ``provisional`` while any planned calibration run of that experiment is unfinished
+    (Amendment 1): the calibrated protocol refuses to start on it."""
     out = {}
     for e in cal.EXPERIMENTS:
         sel = df[(df["experiment"] == e) & df["selected"]]
@@ -119,7 +122,9 @@ def selection(df: pd.DataFrame) -> dict:
         c = cal.candidate(e, r["candidate"])
         other = [x for x in cal.EXPERIMENTS if x != e][0]
         twin = df[(df["experiment"] == other) & (df["env"] == r["env"]) & (df["n_seeds"] > 0)]
+        planned = df[(df["experiment"] == e) & df["trained"] & (df["candidate"] != "default")]
         out[e] = {
+            "provisional": bool((planned["n_seeds"] < len(cal.SEEDS)).any()),
             "candidate": c.name,
             "env": c.env,
             "interference_curve": c.interference,

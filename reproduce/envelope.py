@@ -45,7 +45,7 @@ def scripted_actions(env: VectorEnv) -> tuple[np.ndarray, np.ndarray]:
     dist = np.linalg.norm(rel, axis=-1)
     nearest = dist.argmin(-1)
     chase = np.take_along_axis(rel, nearest[..., None, None], axis=2)[:, :, 0]
-    away = -rel / np.maximum(dist, 1e-6)[..., None] ** 3  # target <- detector, 1/d^2
+    away = rel / np.maximum(dist, 1e-6)[..., None] ** 3  # detector -> target: away, 1/d^2
     flee = away.sum(1)
     return _push(chase), _push(flee)
 

@@ -53,9 +53,33 @@ def test_hull_distance_inside_outside_and_collinear():
 
 
 def test_scripted_chase_and_flee_move_the_team_returns_the_right_way():
-    pts = {(p.detector_policy, p.target_policy): p for p in envelope("prediction", {}, episodes=16)}
+    pts = {(p.detector_policy, p.target_policy): p for p in envelope("tracking", {}, episodes=32)}
+    # chasing raises the detectors' return against still targets
     assert pts[("mix1", "still")].detection > pts[("still", "still")].detection
-    assert pts[("still", "mix1")].interference > pts[("mix1", "mix1")].interference
+    # fleeing raises the targets' return against still or chasing detectors
+    assert pts[("still", "mix1")].interference > pts[("still", "still")].interference
+    assert pts[("mix1", "mix1")].interference > pts[("mix1", "still")].interference
+
+
+def test_flee_moves_a_target_away_from_the_detectors():
+    from paper_env import VectorEnv
+    from reproduce.envelope import scripted_actions
+
+    env = VectorEnv("tracking", n_worlds=64, config={"arena": "open"}, seed=5)
+    env.reset()
+
+    def nearest():
+        s = env.state
+        d = np.linalg.norm(s.pos[:, env.scene.tgt, None] - s.pos[:, None, env.scene.det], axis=-1)
+        return d.min(-1).mean()
+
+    before = nearest()
+    for _ in range(10):
+        _, flee = scripted_actions(env)
+        act = np.zeros((64, env.n_agents, 5))
+        act[:, env.scene.tgt] = flee
+        env.step(act)
+    assert nearest() > before + 0.3
 
 
 def _run(tmp_path, eq11):
@@ -78,7 +102,12 @@ def test_protocol_plan_trains_both_methods_on_the_selected_reading(tmp_path):
     with pytest.raises(ValueError, match="calibrate table"):
         cal.protocol_plan(tmp_path)
     (tmp_path / "calibration").mkdir()
-    chosen = {e: {"env": {"half_extent": 0.5, "arena_scaling": "layout"}} for e in cal.EXPERIMENTS}
+    env = {"half_extent": 0.5, "arena_scaling": "layout"}
+    chosen = {e: {"env": env, "provisional": True} for e in cal.EXPERIMENTS}
+    (tmp_path / "calibration" / "selection.json").write_text(json.dumps(chosen))
+    with pytest.raises(ValueError, match="provisional: some calibration runs are unfinished"):
+        cal.protocol_plan(tmp_path)
+    chosen = {e: {"env": env, "provisional": False} for e in cal.EXPERIMENTS}
     (tmp_path / "calibration" / "selection.json").write_text(json.dumps(chosen))
     plan = cal.protocol_plan(tmp_path)
     assert len(plan) == 40 and {r for _, r in plan} == {tmp_path / "calibrated"}
