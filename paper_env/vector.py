@@ -120,11 +120,9 @@ class VectorEnv:
             if (arr < 0).any() or (arr >= sizes).any():
                 raise ValueError(f"discrete actions must lie in [0, n) with n = {sizes.tolist()}")
             return self._one_hot(arr)
-        # a per-agent list holds arrays; a nested Python list is one (W, A, 5) array, even
-        # when W == A (it would otherwise be read transposed)
-        if isinstance(actions, list | tuple) and not all(
-            isinstance(a, np.ndarray) for a in actions
-        ):
+        # a per-agent list holds arrays (numpy, torch ...); a list of Python lists is one
+        # nested (W, A, 5) array, even when W == A (it would otherwise be read transposed)
+        if isinstance(actions, list | tuple) and any(isinstance(a, list | tuple) for a in actions):
             actions = np.asarray(actions)
         if isinstance(actions, list | tuple):
             if len(actions) != n:

@@ -77,8 +77,9 @@ def run_all(
     from .train import prepare, run_folder
 
     items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
-    for cfg, _ in items[:1]:
-        check_device(cfg)
+    if launcher == "local":  # under Ray the workers check the GPU Ray gives them
+        for cfg, _ in items[:1]:
+            check_device(cfg)
     todo = []
     for cfg, root in items:
         # read-only check first: refuses conflicting configs before anything trains
@@ -93,8 +94,8 @@ def run_all(
 
         run_ray(todo, progress, address)
     elif jobs == 1:
+        progress.started()
         for cfg, root in todo:
-            progress.started()
             progress.finished(cfg, root, _call(train_one, cfg, root, True))
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
@@ -127,7 +128,7 @@ class Progress:
     def __init__(self, label: str, total: int, slots: int) -> None:
         from tqdm import tqdm
 
-        self.label, self.total, self.slots = label, total, max(1, slots)
+        self.label, self.total = label, total
         self.done = self.running = self.failures = self.busy = 0
         self.t0 = time.time()
         self.bar = tqdm(total=total, desc=label, unit="run", disable=None)
@@ -159,11 +160,16 @@ class Progress:
                   f"{queued} queued; ETA {eta / 60:.0f} min ({folder})", flush=True)  # fmt: skip
 
     def close(self) -> int:
+        """1 if a run failed; ``BUSY_EXIT`` if runs were left to another driver (so that
+        ``reproduce-all`` does not go on to verdicts without them); else 0."""
         self.bar.close()
         if self.busy:
             print(f"{self.label}: {self.busy} run(s) were being trained by another driver; "
                   "run the command again once it is done")  # fmt: skip
-        return 1 if self.failures else 0
+        return 1 if self.failures else BUSY_EXIT if self.busy else 0
+
+
+BUSY_EXIT = 3
 
 
 def calibrate(

@@ -55,16 +55,21 @@ def run_ray(todo: list, progress, address: str | None = None) -> None:
     import ray
 
     _init(address)
-    cpus = int(ray.cluster_resources().get("CPU", 1))
-    progress.slots = cpus
+    resources = ray.cluster_resources()
     task = ray.remote(_train_task)
     pending = {}
+    gpu = todo[0][0].maddpg.device.startswith("cuda")
+    if gpu and todo[0][0].maddpg.device != "cuda":
+        raise ValueError(
+            f"--device {todo[0][0].maddpg.device}: under Ray use --device cuda; each task "
+            "gets one GPU and sees it as cuda"
+        )
+    slots = int(resources.get("GPU" if gpu else "CPU", 1))
     for cfg, root in todo:
-        gpu = cfg.maddpg.device.startswith("cuda")
         opts = {"num_cpus": 1, "num_gpus": 1 if gpu else 0, "max_retries": MAX_RETRIES}
         ref = task.options(**opts).remote(cfg, str(Path(root).resolve()))
         pending[ref] = (cfg, root)
-    progress.started(min(cpus, len(todo)))
+    progress.started(min(max(1, slots), len(todo)))
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
         for ref in ready:

@@ -115,8 +115,10 @@ def load_run(folder: Path) -> RunLog:
     folder = Path(folder)
     cfg_path = folder / "config.json"
     cfg = read_json(cfg_path)
-    missing = [k for k in ("experiment", "method", "seed") if k not in cfg]
-    if not isinstance(cfg, dict) or missing:
+    missing = [
+        k for k in ("experiment", "method", "seed") if not isinstance(cfg, dict) or k not in cfg
+    ]
+    if missing:
         raise ValueError(f"corrupted run file {cfg_path}: missing field(s) {missing}")
     path = folder / "returns.npz"
     try:

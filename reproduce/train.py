@@ -109,6 +109,8 @@ def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int 
         agent.load_state_dict(ck["agent"])
         env.rng.bit_generator.state = ck["env_rng"]
         returns, learn_rows, evals = list(ck["returns"]), ck["learn"], ck["evals"]
+        # a checkpoint from before the per-team columns: those rounds have none (NaN)
+        learn_rows = [r + [float("nan")] * (len(LEARN_COLUMNS) - len(r)) for r in learn_rows]
         episode, wall_before = ck["episode"], ck["wall_s"]
         started_with, resumes = ck["provenance"], ck.get("resumes", 0) + 1
     bar = _bar(cfg, episode, progress)
@@ -335,7 +337,8 @@ if os.environ.get("REPRODUCE_COMMIT"):
     # set where the checkout is not at hand: the Docker image (the commit baked in at build)
     # and Ray workers (the driver's commit, reproduce/launch_ray.py)
     _LOADED_COMMIT = os.environ["REPRODUCE_COMMIT"]
-    _LOADED_DIRTY = os.environ.get("REPRODUCE_DIRTY", "") == "true"
+    # None when the builder did not say (an image built without --build-arg DIRTY=...)
+    _LOADED_DIRTY = {"true": True, "false": False}.get(os.environ.get("REPRODUCE_DIRTY", ""))
 
 
 def provenance(device: str = "cpu") -> dict:

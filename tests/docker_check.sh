@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 IMAGE=${IMAGE:-mpt-nce-repro:check}
 BASE=${BASE:-}
 LOCAL_BASE=mpt-nce-base:bookworm
-OUT=${OUT:-out/docker-check}
+CHECK_OUT=${DOCKER_CHECK_OUT:-out/docker-check}
 
 say() { echo "docker-check: $*"; }
 
@@ -46,12 +46,12 @@ docker build -q --build-arg BASE="$BASE" --build-arg COMMIT="$commit" \
 t1=$(date +%s)
 say "built $IMAGE on $BASE in $((t1 - t0)) s ($(docker image inspect -f '{{.Size}}' "$IMAGE" | awk '{printf "%.2f GB", $1 / 1e9}'))"
 
-rm -rf "$OUT" && mkdir -p "$OUT"
-host=$(cd "$OUT" && pwd)
+rm -rf "$CHECK_OUT" && mkdir -p "$CHECK_OUT"
+host=$(cd "$CHECK_OUT" && pwd)
 docker run --rm -v "$host:/app/results" "$IMAGE" reproduce-all --quick --jobs 2 \
-    --results /app/results >"$OUT.log" 2>&1 || { tail -20 "$OUT.log"; say "run failed"; exit 1; }
+    --results /app/results >"$CHECK_OUT.log" 2>&1 || { tail -20 "$CHECK_OUT.log"; say "run failed"; exit 1; }
 t2=$(date +%s)
-say "quick pipeline in the container: $((t2 - t1)) s (log: $OUT.log)"
+say "quick pipeline in the container: $((t2 - t1)) s (log: $CHECK_OUT.log)"
 
 missing=0
 for f in README.md tables/table4.csv tables/table4.md tables/table5.csv tables/table5.md \
@@ -61,11 +61,11 @@ for f in README.md tables/table4.csv tables/table4.md tables/table5.csv tables/t
          figures/fig9_tracking_curves.png figures/fig10_tracking_bars.png \
          figures/fig4_prediction_scenes.png figures/fig7_tracking_no_mutation.png \
          figures/fig8_tracking_mutation.png; do
-    [ -s "$OUT/$f" ] || { say "missing $f"; missing=1; }
+    [ -s "$CHECK_OUT/$f" ] || { say "missing $f"; missing=1; }
 done
-n=$(find "$OUT/runs" -name manifest.json | wc -l)
+n=$(find "$CHECK_OUT/runs" -name manifest.json | wc -l)
 [ "$n" -eq 8 ] || { say "expected 8 run manifests, found $n"; missing=1; }
-if ! grep -q "\"commit\": \"$commit\"" "$(find "$OUT/runs" -name manifest.json | head -1)"; then
+if ! grep -q "\"commit\": \"$commit\"" "$(find "$CHECK_OUT/runs" -name manifest.json | head -1)"; then
     say "manifests do not record commit $commit"; missing=1
 fi
 [ "$missing" -eq 0 ] || exit 1

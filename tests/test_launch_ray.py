@@ -7,6 +7,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,17 +33,22 @@ def _digests(root: Path) -> dict:
 
 
 @pytest.fixture(scope="module")
-def head(tmp_path_factory):
-    port = 6390 + os.getpid() % 500
-    tmp = tmp_path_factory.mktemp("ray")
-    env = {**os.environ, "RAY_TMPDIR": str(tmp)}
-    cmd = [RAY, "start", "--head", "--num-cpus", "2", "--port", str(port),
-           "--include-dashboard", "false", "--disable-usage-stats"]  # fmt: skip
-    subprocess.run(cmd, check=True, env=env, capture_output=True, timeout=180)
+def head():
+    # a short session folder: Ray's unix sockets live under it (108-character path limit)
+    tmp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
+    env = {**os.environ, "RAY_TMPDIR": tmp}
+    for port in (6390 + os.getpid() % 500, 7390 + os.getpid() % 500):
+        cmd = [RAY, "start", "--head", "--num-cpus", "2", "--port", str(port),
+               "--include-dashboard", "false", "--disable-usage-stats"]  # fmt: skip
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
+        if out.returncode == 0:
+            break
+    assert out.returncode == 0, f"ray start failed:\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
     yield f"127.0.0.1:{port}"
     if ray.is_initialized():
         ray.shutdown()
     subprocess.run([RAY, "stop", "--force"], env=env, capture_output=True, timeout=120)
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +100,10 @@ def test_a_killed_ray_worker_is_retried_into_the_same_result(head, tmp_path):
 def test_two_drivers_on_one_results_folder(local_quick, tmp_path):
     drivers = [_driver(tmp_path, "--jobs", "1") for _ in range(2)]
     outs = [d.communicate(timeout=600)[0] for d in drivers]
-    assert [d.returncode for d in drivers] == [0, 0], outs
+    # 3: this driver left runs to the other one (and so stops before figures and verdicts)
+    assert {d.returncode for d in drivers} <= {0, 3}, outs
+    for rc, out in zip([d.returncode for d in drivers], outs, strict=True):
+        assert (rc == 3) == ("being trained by another driver" in out), out
     assert _digests(tmp_path) == _digests(local_quick)  # every run, each exactly once
     import json
 
