@@ -21,6 +21,15 @@ MUTATION_MODES = ("once", "cumulative", "random")
 ARENA_SCALINGS = ("walls_only", "layout", "uniform")
 BOUNDARY_PENALTIES = ("open_only", "always", "never")
 EQ11_TARGETS = ("all", "red")
+BODY_SIZES = (
+    "detector_radius",
+    "detector_max_speed",
+    "interferer_radius",
+    "interferer_max_speed",
+    "obstacle_radius",
+    "hidden_radius",
+)
+"""The radii and speeds of SceneConfig (D20), which D26's ``uniform`` scaling multiplies."""
 
 
 def _choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
@@ -271,15 +280,7 @@ class SceneConfig(_FromDict):
         _positive("collision_bonus", self.collision_bonus, allow_zero=True)
         _choice("collision_credit", self.collision_credit, CREDITS)
         _choice("hidden_rule", self.hidden_rule, HIDDEN_RULES)
-        for name in (
-            "detector_radius",
-            "detector_max_speed",
-            "interferer_radius",
-            "interferer_max_speed",
-            "obstacle_radius",
-            "hidden_radius",
-            "landmark_range",
-        ):
+        for name in (*BODY_SIZES, "landmark_range"):
             _positive(name, getattr(self, name))
         _flag("continuous_actions", self.continuous_actions)
         if not isinstance(self.mutation, MutationConfig):
@@ -320,20 +321,7 @@ class SceneConfig(_FromDict):
             "landmark_range": self.landmark_range * s,
         }
         if self.arena_scaling == "uniform":
-            kw.update(
-                {
-                    name: getattr(self, name) * s
-                    for name in (
-                        "accel",
-                        "detector_radius",
-                        "detector_max_speed",
-                        "interferer_radius",
-                        "interferer_max_speed",
-                        "obstacle_radius",
-                        "hidden_radius",
-                    )
-                }  # fmt: skip
-            )
+            kw.update({name: getattr(self, name) * s for name in ("accel", *BODY_SIZES)})
             for name in ("accel_detector", "accel_interference"):
                 if getattr(self, name) is not None:
                     kw[name] = getattr(self, name) * s
