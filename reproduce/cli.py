@@ -6,6 +6,7 @@
     reproduce render                       # Figures 4, 7, 8 from saved policies
     reproduce status | eval | bench | demo
     reproduce calibrate screen|train|status|table   # the scene calibration
+    reproduce config --describe            # every config field, default and D-ID
     reproduce-all [--quick]                # all, then figures, tables and compare
 
 ``--quick`` shrinks episodes, seeds and scenes for a minutes-long check of the pipeline.
@@ -167,6 +168,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
     _launcher_args(p)
+    p = sub.add_parser("config", help="every config field, its default and its reading (D-ID)")
+    p.add_argument("--describe", action="store_true", help="print the fields (the default)")
+    p.add_argument("--experiment", choices=EXPERIMENTS, default="prediction",
+                   help="whose scene fields (default prediction)")  # fmt: skip
     p = sub.add_parser("regenerate-mid", help="retrain seed 0's runs to half-way for "
                        "their mid-training policy (Fig. 4b), checking the returns")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
@@ -226,6 +231,11 @@ def _dispatch(args) -> int:
         return 0
     if args.command == "bench":
         return commands.bench(quick=args.quick)
+    if args.command == "config":
+        from .describe import describe_run
+
+        print(describe_run(args.experiment))
+        return 0
     if args.command == "regenerate-mid":
         from .mid_policy import regenerate_all
 

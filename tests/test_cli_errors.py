@@ -157,3 +157,19 @@ def test_config_json_of_a_finished_run_is_untouched_by_a_refused_config(results)
     assert main([*TRAIN, "--seed", "2", "--set", "maddpg.batch_size=16",
                  "--results", str(results)]) == 2  # fmt: skip
     assert json.loads((_run_folder(results) / "config.json").read_text()) == before
+
+
+def test_config_describe_shows_every_field_its_default_and_its_reading(capsys):
+    assert main(["config", "--describe", "--experiment", "tracking"]) == 0
+    out = capsys.readouterr().out
+    for name, default, reading in (
+        ("env.arena_scaling", "'walls_only'", "D26"),
+        ("env.eq11_targets", "'all'", "D28"),
+        ("env.mutation.growth", "2.0", "D19"),
+        ("mptnce.alpha", "0.8", "Eq. 7"),
+        ("maddpg.gamma", "0.95", "D2"),
+    ):
+        block = out.split(f"\n{name} = {default}\n", 1)
+        assert len(block) == 2, name
+        assert reading in block[1].split("\n\n")[0].split("\n")[0], (name, reading)
+    assert out.count("\nenv.") > 30 and out.count("\nmaddpg.") > 10
