@@ -98,10 +98,6 @@ class AgentLayout:
         """Critic-input rows of all actions, agents in position order."""
         return [self.act_offset(i) + c for i in self.order for c in range(self.act_dim)]
 
-    def describe(self) -> str:
-        parts = [f"{g.size}x{g.obs_dim}" for g in self.groups]
-        return f"{self.n_agents} agents ({' + '.join(parts)} obs), act_dim {self.act_dim}"
-
     def __eq__(self, other: object) -> bool:
         return (
             isinstance(other, AgentLayout)

@@ -161,13 +161,6 @@ class MAModel(nn.Module):
     def get_actor_params(self) -> list[Tensor]:
         return [p for actor in self.actors for p in actor.params()]
 
-    def get_critic_params(self) -> list[Tensor]:
-        """Joint critics' parameters, then own-state critics' (D10) if present."""
-        out = self.critic.params()
-        if self.own_critics is not None:
-            out += [p for c in self.own_critics for p in c.params()]
-        return out
-
     def _agent_stacks(self, agent: int) -> dict[str, tuple[StackedMLP, int]]:
         p = self.layout.position[agent]
         g = self.layout.groups[self.layout.group_of[agent]]

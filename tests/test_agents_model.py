@@ -125,7 +125,10 @@ def test_softmax_and_its_gradient_equal_torchs() -> None:
     w = torch.randn(7, 3, 5, dtype=torch.float64)
     (softmax(z1) * w).sum().backward()
     (torch.softmax(z2, -1) * w).sum().backward()
-    torch.testing.assert_close(softmax(z), torch.softmax(z, -1), rtol=1e-14, atol=1e-15)
+    # the written-out path (learning: autograd on) against torch's kernel
+    torch.testing.assert_close(softmax(z1).detach(), torch.softmax(z, -1), rtol=1e-14, atol=1e-15)
+    big = torch.randn(2000, 5, dtype=torch.float64, generator=torch.Generator().manual_seed(6))
+    torch.testing.assert_close(softmax(big), torch.softmax(big, -1), rtol=1e-14, atol=1e-15)
     torch.testing.assert_close(z1.grad, z2.grad, rtol=1e-12, atol=1e-14)
 
 

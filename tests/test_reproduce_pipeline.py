@@ -253,13 +253,11 @@ def test_several_worlds_keep_the_episode_count_and_learn_cadence(tmp_path):
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
 def test_keep_heap_is_accepted_by_glibc():
-    from reproduce.memory import keep_heap
-
     # each of the three mallopt calls must return 1 (accepted); run in a child process so
     # the test runner's own allocator is left as it is
     code = "from reproduce.memory import keep_heap; print(keep_heap())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "True" and callable(keep_heap)
+    assert out.stdout.strip() == "True"
 
 
 def test_bench_runs_beside_the_reference(capsys):
