@@ -64,7 +64,9 @@ def calibration_sections(results_dir: Path, default: dict[str, pd.DataFrame]) ->
         out += ["No candidate has finished training yet: nothing is selected.", ""]
         return out
     for e, s in chosen.items():
-        status = "**matched**" if s["matched"] else "**not matched** (best available)"
+        status = "**matched**" if s["matched"] else "**not matched**, best available"
+        if s.get("provisional", True):
+            status += "; *provisional*: calibration runs of this experiment are unfinished"
         held = "passes" if s["held_out_pass"] else "fails"
         twin = s.get("cross_experiment")
         cross = (

@@ -194,7 +194,10 @@ def calibrate(
         from .report import make_all
 
         root = calibration.calibrated_root(results)
-        out = make_all(root / "runs", root)
+        note = ("**Calibrated reading**: the scene readings selected by the pre-registered "
+                "calibration (../calibration/PREREGISTRATION.md, selection.json there); "
+                "the default reading's results are in ../README.md.")  # fmt: skip
+        out = make_all(root / "runs", root, note=note)
         print(f"{out['readme']} ({out['runs']} finished runs)")
         return 0
     if step.startswith("protocol"):
