@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, fields
+from functools import partial
 
 import torch
 from torch import Tensor
@@ -66,6 +67,7 @@ from agents.model import (
     soft_update,
 )
 from agents.optim import StackedAdam, clip_grads_
+from agents.own_critic import OwnCritic, masked_own_value
 
 
 @dataclass
@@ -159,6 +161,15 @@ class MADDPG:
             if self.layout.identity_order
             else torch.tensor(self.layout.position, device=self._device)
         )
+        # What a subclass adds without overriding the machinery:
+        self.auxiliary: list = []
+        """Auxiliary networks trained in the same pass (``agents/own_critic.py``): each has
+        ``losses(ctx)``, ``soft_update(ctx, decay)`` and ``optimizers()``."""
+        self.extra_noise: tuple[str, ...] = ()
+        """``Noise`` fields ``[K, B, A]`` drawn after MADDPG's (so its stream is unchanged)."""
+        self.own_target = False
+        """True when the algorithm computes its own critic target (``learn`` then refuses a
+        ``target_q``)."""
 
     # ----------------------------------------------------------------- acting ----------
     @staticmethod
@@ -178,10 +189,22 @@ class MADDPG:
         model's dtype. ``shared``: one set of target-action uniforms for all learners."""
         n, a, eps = self.layout.n_agents, self.layout.act_dim, self.config.gumbel_eps
         k = 1 if shared else n_sets
-        return Noise(
+        noise = Noise(
             target=draw_uniform((k, batch_size, n, a), eps, generator, self._dtype),
             actor=draw_uniform((n_sets, batch_size, a), eps, generator, self._dtype),
         )
+        for name in self.extra_noise:  # e.g. MPT-NCE's D11 lookahead uniforms
+            setattr(noise, name, draw_uniform((n_sets, batch_size, a), eps, generator, self._dtype))
+        return noise
+
+    def _check(self, noise: Noise, target_q: Tensor | None) -> None:
+        if target_q is not None and self.own_target:
+            raise ValueError(
+                f"{type(self).__name__} computes its own critic target: target_q must be None"
+            )
+        for name in self.extra_noise:
+            if getattr(noise, name) is None:
+                raise ValueError(f"{type(self).__name__} needs Noise.{name} uniforms")
 
     # ----------------------------------------------------------------- learning --------
     def learn(self, batch: Batch, noise: Noise, target_q: Tensor | None = None) -> LearnStats:
@@ -190,6 +213,7 @@ class MADDPG:
         ``target_q [N, B]``, if given, replaces steps 1–2 (PARL's ``MADDPG.learn(obs_n,
         act_n, target_q)``; used by the PARL parity test). Returns per-agent stats.
         """
+        self._check(noise, target_q)
         n = self.layout.n_agents
         if batch.rew.shape[0] != n or batch.act.shape[0] != (1 if batch.shared else n):
             raise ValueError(
@@ -220,6 +244,7 @@ class MADDPG:
         """Losses and clipped gradients of one simultaneous pass over all agents, without
         stepping. Names ``critic.w1`` … ``actor{g}.b3`` (``own{g}.*`` for D10 'local'); each
         gradient's leading axis is its stack's agents (position order)."""
+        self._check(noise, None)
         ctx = self._context(batch, noise, slice(0, self.layout.n_agents), None)
         stats, trained = self._gradients(ctx)
         keys = [f"{k}{layer}" for layer in (1, 2, 3) for k in ("w", "b")]
@@ -308,11 +333,6 @@ class MADDPG:
         -> ``[K, B]``. MADDPG (Eq. 4): ``Q_i(S, A with a_i = sample(π_i(o_i)))``."""
         return q_policy
 
-    def auxiliary_losses(self, ctx: LearnContext) -> list[tuple[Trainable, Tensor]]:
-        """Extra networks trained in the same pass, each with its per-learner loss ``[M]``.
-        MADDPG has none."""
-        return []
-
     def policy_logits(self, ctx: LearnContext, per_group: tuple[Tensor, ...]) -> Tensor:
         """Each learner's online actor (the pass's autograd leaves) on its own slot of
         ``per_group`` (``batch.obs`` or ``batch.next_obs``) -> logits ``[K, B, A]``."""
@@ -354,7 +374,7 @@ class MADDPG:
             for part, ps in zip(plan.parts, ctx.actor_params, strict=True)
         ]
         total = actor_loss.sum() + critic_loss.sum()
-        aux = self.auxiliary_losses(ctx)
+        aux = [x for net in self.auxiliary for x in net.losses(ctx)]
         for t, loss in aux:
             trained.append(t)
             total = total + loss.sum()
@@ -384,6 +404,8 @@ class MADDPG:
             soft_update(target.params(), online.params(), decay, part.local)
         target, online = self.target_model.critic, self.model.critic
         soft_update(target.params(), online.params(), decay, ctx.rows)
+        for net in self.auxiliary:
+            net.soft_update(ctx, decay)
 
     def _agent_order(self, stats: LearnStats) -> LearnStats:
         idx = self._to_agent_order
@@ -396,6 +418,8 @@ class MADDPG:
     def optimizers(self) -> dict[str, StackedAdam]:
         out = {f"actor{g}": opt for g, opt in enumerate(self.actor_opts)}
         out["critic"] = self.critic_opt
+        for net in self.auxiliary:
+            out.update(net.optimizers())
         return out
 
     def state_dict(self) -> dict:
@@ -421,12 +445,12 @@ class MADDPG:
 class MPTNCE(MADDPG):
     """MPT-NCE (Li et al. 2022, Section 3.2): MADDPG with Eq. 7 and Eq. 9.
 
-    The paper's math is in two overrides: ``critic_target`` (Eq. 7, performance
-    discrimination; D9, D10) and ``actor_objective`` (Eq. 9, random mutation; D11). The
-    rest serves them: ``own_target_value``, ``auxiliary_losses``, ``_soft_update`` and
-    ``optimizers`` keep the D10 'local' own-state critics, ``draw_noise`` adds D11's
-    uniforms, ``learn`` checks its arguments. With ``alpha=1, delta=0, beta=1, phi=0`` and
-    the default target form, every MADDPG loss, gradient and weight is reproduced exactly.
+    The paper's math is exactly two overrides: ``critic_target`` (Eq. 7, performance
+    discrimination; D9, D10) and ``actor_objective`` (Eq. 9, random mutation; D11).
+    ``__init__`` plugs in what they read: the D10 own-state value (``agents/own_critic.py``;
+    'local' adds an auxiliary network the base algorithm trains) and D11's lookahead
+    uniforms. With ``alpha=1, delta=0, beta=1, phi=0`` and the default target form, every
+    MADDPG loss, gradient and weight is reproduced exactly.
     """
 
     def __init__(self, model: MAModel, config: MADDPGConfig, mptnce: MPTNCEConfig) -> None:
@@ -437,36 +461,18 @@ class MPTNCE(MADDPG):
             )
         super().__init__(model, config)
         self.mptnce = mptnce
-        o = config.optim
-        own = model.own_critics if wants_own else []
-        self.own_opts = [
-            StackedAdam(c.params(), o.critic_lr, o.adam_betas, o.adam_eps) for c in own
-        ]
-
-    def draw_noise(
-        self, n_sets: int, batch_size: int, generator: torch.Generator, shared: bool = False
-    ) -> Noise:
-        """MADDPG's draws, then the D11 lookahead uniforms (drawn last, so the MADDPG part
-        of the stream is the same)."""
-        noise = super().draw_noise(n_sets, batch_size, generator, shared)
-        if self.mptnce.policy_lookahead == "lookahead":
-            shape = (n_sets, batch_size, self.layout.act_dim)
-            noise.lookahead = draw_uniform(shape, self.config.gumbel_eps, generator, self._dtype)
-        return noise
-
-    def learn(self, batch: Batch, noise: Noise, target_q: Tensor | None = None) -> LearnStats:
-        if target_q is not None:
-            raise ValueError("MPTNCE computes its own Eq. 7 target: target_q must be None")
-        self._check_noise(noise)
-        return super().learn(batch, noise)
-
-    def compute_gradients(self, batch: Batch, noise: Noise) -> tuple[LearnStats, dict[str, Tensor]]:
-        self._check_noise(noise)
-        return super().compute_gradients(batch, noise)
-
-    def _check_noise(self, noise: Noise) -> None:
-        if self.mptnce.policy_lookahead == "lookahead" and noise.lookahead is None:
-            raise ValueError("policy_lookahead='lookahead' needs Noise.lookahead uniforms")
+        self.own_target = True
+        if mptnce.policy_lookahead == "lookahead":
+            self.extra_noise = ("lookahead",)
+        if mptnce.own_q == "local":
+            own = OwnCritic(self)
+            self.auxiliary.append(own)
+            self.own_value = own.target_value
+        elif mptnce.own_q == "masked":
+            self.own_value = partial(masked_own_value, self)
+        else:
+            self.own_value = None
+        """D10: ``ctx -> Q'_own(o'_i, a'_i) [K, B]``, or None ('none' drops Eq. 7's δ term)."""
 
     # ----------------------------------------------------------- Eq. 7 -----------------
     def critic_target(self, ctx: LearnContext) -> Tensor:
@@ -481,36 +487,10 @@ class MPTNCE(MADDPG):
         joint = m.alpha * ctx.q_next
         if m.target_form == "joint_discounted":
             joint = gamma * joint
-        own = self.own_target_value(ctx)
-        value = joint if own is None else joint + m.delta * own
+        value = joint if self.own_value is None else joint + m.delta * self.own_value(ctx)
         if m.target_form == "discounted":
             return b.rew + gamma * (1.0 - b.done) * value
         return b.rew + (1.0 - b.done) * value
-
-    @torch.no_grad()
-    def own_target_value(self, ctx: LearnContext) -> Tensor | None:
-        """D10's Q'_own(o'_i, a'_i) ``[K, B]``, a'_i the learner's own target action."""
-        if self.mptnce.own_q == "none":
-            return None
-        if "own_next" not in ctx.cache:
-            plan, b = ctx.plan, ctx.batch
-            a_own = plan.own_act(ctx.a_next)
-            if self.mptnce.own_q == "local":  # the own-state critics' target copies
-                values = []
-                for part in plan.parts:
-                    ps = _rows_of(self.target_model.own_critics[part.g].params(), part.local)
-                    x = torch.cat([part.own(b.next_obs), a_own[part.k]], dim=-1)
-                    values.append(mlp_forward(ps, x).squeeze(-1))
-                value = torch.cat(values)
-            else:  # 'masked': the joint target critic, other agents' slots zeroed
-                tp = _rows_of(self.target_model.critic.params(), ctx.rows)
-                pre = torch.baddbmm(tp[1].unsqueeze(1), a_own, plan.own_act_weight(tp[0]))
-                obs_terms = [
-                    torch.bmm(p.own(b.next_obs), p.own_obs_weight(tp[0])) for p in plan.parts
-                ]
-                value = mlp_head(tp, pre + torch.cat(obs_terms)).squeeze(-1)
-            ctx.cache["own_next"] = value
-        return ctx.cache["own_next"]
 
     # ----------------------------------------------------------- Eq. 9 -----------------
     def actor_objective(self, ctx: LearnContext, q_policy: Tensor) -> Tensor:
@@ -531,33 +511,3 @@ class MPTNCE(MADDPG):
         else:
             q_look = ctx.q_next
         return m.beta * q_policy + m.phi * q_look
-
-    # ----------------------------------------------------------- D10 'local' -----------
-    def auxiliary_losses(self, ctx: LearnContext) -> list[tuple[Trainable, Tensor]]:
-        """D10 'local': each own-state critic's TD loss
-        ``mean((Q_own(o_i, a_i) − (r_i + γ(1−d_i)·Q'_own(o'_i, a'_i)))²)``, same clip and lr
-        as the joint critic."""
-        if self.mptnce.own_q != "local":
-            return []
-        b, plan = ctx.batch, ctx.plan
-        y_own = b.rew + self.config.gamma * (1.0 - b.done) * self.own_target_value(ctx)
-        act_own = plan.own_act(b.act)
-        out = []
-        for part in plan.parts:
-            leaves = _leaves(self.model.own_critics[part.g].params(), part.local)
-            q_own = mlp_forward(leaves, torch.cat([part.own(b.obs), act_own[part.k]], dim=-1))
-            loss = (q_own.squeeze(-1) - y_own[part.k]).square().mean(dim=1)
-            out.append((Trainable(f"own{part.g}", self.own_opts[part.g], part.local, leaves), loss))
-        return out
-
-    def _soft_update(self, ctx: LearnContext) -> None:
-        super()._soft_update(ctx)
-        decay = 1.0 - self.config.tau
-        for part in ctx.plan.parts if self.own_opts else []:
-            target, online = self.target_model.own_critics[part.g], self.model.own_critics[part.g]
-            soft_update(target.params(), online.params(), decay, part.local)
-
-    def optimizers(self) -> dict[str, StackedAdam]:
-        out = super().optimizers()
-        out.update({f"own{g}": opt for g, opt in enumerate(self.own_opts)})
-        return out
