@@ -63,7 +63,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 bench: $(STAMP)
-	$(VENV)/bin/reproduce bench
+	$(PY) -m tests.benchmarks.speed
 
 bench-env: $(STAMP)
 	$(PY) -m tests.benchmarks.env

@@ -4,7 +4,7 @@
     reproduce all --jobs 2                 # 2 experiments x 2 methods x 10 seeds, resumable
     reproduce figures | tables | compare   # from existing run data, no training
     reproduce render                       # Figures 4, 7, 8 from saved policies
-    reproduce status | eval | bench | demo
+    reproduce status | eval | demo
     reproduce calibrate screen|train|status|table   # the scene calibration
     reproduce config --describe            # every config field, default and D-ID
     reproduce-all [--quick]                # all, then figures, tables and compare
@@ -177,8 +177,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--seed", type=_non_negative, default=0, help="which seed's runs (default 0)")
     p.add_argument("--jobs", type=_positive, default=2, help="runs in parallel (processes)")
-    p = sub.add_parser("bench", help="speed: env, acting, learning, episodes/s vs references")
-    p.add_argument("--quick", action="store_true", help="a seconds-long version")
     p = sub.add_parser("demo", help="render one random episode of each paper scene")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     p.add_argument("--seed", type=int, default=0, help="episode seed")
@@ -229,8 +227,6 @@ def _dispatch(args) -> int:
         for path in commands.demo(args.out, args.seed):
             print(path)
         return 0
-    if args.command == "bench":
-        return commands.bench(quick=args.quick)
     if args.command == "config":
         from .describe import describe_run
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -320,13 +319,3 @@ def demo(out: Path, seed: int) -> list[Path]:
         paths = save_episode(env, out / scenario, seed=seed, stem=scenario)
         written += [paths[0], paths[-2], paths[-1]]
     return written
-
-
-def bench(quick: bool = False) -> int:
-    from .bench import run_bench
-
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    t = time.time()
-    run_bench(quick=quick)
-    print(f"(bench took {time.time() - t:.0f} s)")
-    return 0

@@ -213,3 +213,67 @@ def run_lock(folder: Path):
         yield
     finally:
         os.close(fd)
+
+
+@dataclass
+class RunState:
+    """Everything of an unfinished run besides the learner and the env's RNG: what
+    ``resume.pt`` holds (with those two) and what ``train`` writes at the end."""
+
+    returns: list = field(default_factory=list)
+    """Per-episode, per-agent returns so far (rows of ``[agents]``)."""
+    learn: list = field(default_factory=list)
+    """One row of ``train.LEARN_COLUMNS`` per learn round."""
+    evals: list = field(default_factory=list)
+    """The periodic evaluations so far."""
+    episode: int = 0
+    wall_s: float = 0.0
+    """Wall time of the sittings so far, each up to its last checkpoint."""
+    provenance: dict = field(default_factory=dict)
+    """The code, versions and hardware of the process that started the run."""
+    resumes: int = 0
+    """Sittings after the first."""
+
+    def checkpoint(self, folder: Path, agent, env) -> None:
+        """``resume.pt``: this state, the learner (with its replay) and the env's RNG."""
+        import io
+
+        import torch
+
+        buf = io.BytesIO()
+        torch.save(
+            {
+                "provenance": self.provenance,
+                "agent": agent.state_dict(),
+                "env_rng": env.rng.bit_generator.state,
+                "returns": np.asarray(self.returns, dtype=np.float64),
+                "learn": self.learn,
+                "evals": self.evals,
+                "episode": self.episode,
+                "wall_s": self.wall_s,
+                "resumes": self.resumes,
+            },
+            buf,
+        )
+        atomic_write_bytes(Path(folder) / "resume.pt", buf.getvalue())
+
+    @classmethod
+    def resume(cls, folder: Path, agent, env, n_columns: int) -> RunState:
+        """Load ``resume.pt`` into ``agent`` and ``env`` and return the state, one sitting
+        later. Learn rows of a checkpoint from before the per-team columns are padded to
+        ``n_columns`` with NaN (those rounds have no per-team values)."""
+        import torch
+
+        ck = torch.load(Path(folder) / "resume.pt", map_location=agent.device, weights_only=False)
+        agent.load_state_dict(ck["agent"])
+        env.rng.bit_generator.state = ck["env_rng"]
+        learn = [r + [float("nan")] * (n_columns - len(r)) for r in ck["learn"]]
+        return cls(
+            returns=list(ck["returns"]),
+            learn=learn,
+            evals=ck["evals"],
+            episode=ck["episode"],
+            wall_s=ck["wall_s"],
+            provenance=ck["provenance"],
+            resumes=ck.get("resumes", 0) + 1,
+        )

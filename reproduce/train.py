@@ -9,6 +9,7 @@ overwritten) when asked with a different one.
 
 from __future__ import annotations
 
+import functools
 import io
 import os
 import platform
@@ -26,8 +27,10 @@ from paper_env import VectorEnv
 
 from .config import ExperimentConfig
 from .evaluate import evaluate
+from .loop import run_episode
 from .runlog import (
     TEAMS,
+    RunState,
     atomic_save_npz,
     atomic_write_bytes,
     atomic_write_json,
@@ -91,68 +94,56 @@ def train(
 
 
 def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int | None) -> Path:
-    state = prepare(folder, cfg)
-    if state == "finished":  # finished by another process while this one waited
+    status = prepare(folder, cfg)
+    if status == "finished":  # finished by another process while this one waited
         return folder
     started = time.time()
     env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
     env.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
     agent = make_agent(cfg, env.obs_dims)
     team_rows = _team_rows(teams_of(env.agent_names))
-    returns: list[np.ndarray] = []
-    learn_rows: list[list[float]] = []
-    evals: list[dict] = []
-    episode, wall_before, resumes = 0, 0.0, 0
-    started_with = provenance(str(agent.device))  # the code that starts the run
-    if state == "resume":
-        ck = torch.load(folder / "resume.pt", map_location=agent.device, weights_only=False)
-        agent.load_state_dict(ck["agent"])
-        env.rng.bit_generator.state = ck["env_rng"]
-        returns, learn_rows, evals = list(ck["returns"]), ck["learn"], ck["evals"]
-        # a checkpoint from before the per-team columns: those rounds have none (NaN)
-        learn_rows = [r + [float("nan")] * (len(LEARN_COLUMNS) - len(r)) for r in learn_rows]
-        episode, wall_before = ck["episode"], ck["wall_s"]
-        started_with, resumes = ck["provenance"], ck.get("resumes", 0) + 1
-    bar = _bar(cfg, episode, progress)
-    lines = _Lines(cfg, episode, quiet=bar is not None and not bar.disable)
-    done_this_call = 0
-    while episode < cfg.episodes:
-        obs = env.reset()
-        ep_return = np.zeros((cfg.n_worlds, env.n_agents))
-        for _ in range(env.max_cycles):
-            act = agent.act(obs, explore=True)  # Table 2 (b): A_t = pi(S_t), Gumbel sample
-            next_obs, rew, term, trunc, _ = env.step(act)
-            agent.store(obs, act, rew, next_obs, term, trunc)  # (c): into D
-            stats = agent.step_learn()  # (d): every 100 transitions once D is warm
-            if stats is not None:
-                learn_rows.append(_learn_row(episode, stats, team_rows))
-            ep_return += rew
-            obs = next_obs
-        returns.extend(ep_return)
-        before = episode
-        episode += cfg.n_worlds
+    if status == "resume":
+        state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
+    else:
+        state = RunState(provenance=provenance(str(agent.device)))  # the code starting it
+    bar = _bar(cfg, state.episode, progress)
+    lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
+    wall_before, done_this_call = state.wall_s, 0
+
+    def wall() -> float:
+        return wall_before + time.time() - started
+
+    while state.episode < cfg.episodes:
+        episode = state.episode
+
+        def log(stats, episode=episode) -> None:
+            state.learn.append(_learn_row(episode, stats, team_rows))
+
+        ep_return = run_episode(agent, env, log)
+        state.returns.extend(ep_return)
+        state.episode += cfg.n_worlds
         done_this_call += cfg.n_worlds
         if bar is not None:
             bar.update(cfg.n_worlds)
-        lines.update(episode)
-        if before < _half(cfg) <= episode:  # once: the final episode is a multiple of it too
+        lines.update(state.episode)
+        before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
+        if before < _half(cfg) <= after:  # once: the final episode is a multiple of it too
             _save_policy(agent, folder / "policy_mid.pt")
-        if _crossed(before, episode, cfg.eval_every) and episode < cfg.episodes:
-            evals.append({"episode": episode, **_evaluate(agent, cfg, cfg.eval_episodes)})
-        if _crossed(before, episode, cfg.checkpoint_every) and episode < cfg.episodes:
-            _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
-                        wall_before + time.time() - started, started_with, resumes)  # fmt: skip
-        if stop_after is not None and done_this_call >= stop_after and episode < cfg.episodes:
+        if _crossed(before, after, cfg.eval_every) and unfinished:
+            state.evals.append({"episode": after, **_evaluate(agent, cfg, cfg.eval_episodes)})
+        interrupted = stop_after is not None and done_this_call >= stop_after and unfinished
+        if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
+            state.wall_s = wall()
+            state.checkpoint(folder, agent, env)
+        if interrupted:
             if bar is not None:
                 bar.close()
-            _checkpoint(folder, agent, env, returns, learn_rows, evals, episode,
-                        wall_before + time.time() - started, started_with, resumes)  # fmt: skip
             return folder
     if bar is not None:
         bar.close()
     final = _evaluate(agent, cfg, cfg.final_scenes)
-    _finish(folder, cfg, agent, env, returns, learn_rows, evals, final,
-            wall_before + time.time() - started, started_with, resumes)  # fmt: skip
+    state.wall_s = wall()
+    _finish(folder, cfg, agent, env, state, final)
     return folder
 
 
@@ -243,48 +234,28 @@ def load_policy(cfg: ExperimentConfig, obs_dims: list[int], path: Path | None) -
     return agent
 
 
-def _checkpoint(
-    folder, agent, env, returns, learn_rows, evals, episode, wall_s, prov, resumes
-) -> None:
-    buf = io.BytesIO()
-    torch.save(
-        {
-            "provenance": prov,
-            "agent": agent.state_dict(),
-            "env_rng": env.rng.bit_generator.state,
-            "returns": np.asarray(returns, dtype=np.float64),
-            "learn": learn_rows,
-            "evals": evals,
-            "episode": episode,
-            "wall_s": wall_s,
-            "resumes": resumes,
-        },
-        buf,
-    )
-    atomic_write_bytes(folder / "resume.pt", buf.getvalue())
-
-
 _STATS = ["critic_loss", "actor_loss", "q_mean", "target_mean", "own_critic_loss"]
 LEARN_COLUMNS = ["episode"] + _STATS + [f"{s}_{team}" for team in TEAMS for s in _STATS]
 """``learn.npz`` columns. Runs trained before the per-team columns have only the first six;
 ``runlog.load_learn`` reads both."""
 
 
-def _finish(
-    folder, cfg, agent, env, returns, learn_rows, evals, final, wall_s, prov, resumes
-) -> None:
-    save_returns(folder, np.asarray(returns, dtype=np.float32), env.agent_names,
+def _finish(folder, cfg, agent, env, state: RunState, final: dict) -> None:
+    save_returns(folder, np.asarray(state.returns, dtype=np.float32), env.agent_names,
                  teams_of(env.agent_names))  # fmt: skip
-    rows = np.asarray(learn_rows, dtype=np.float64).reshape(-1, len(LEARN_COLUMNS))
+    rows = np.asarray(state.learn, dtype=np.float64).reshape(-1, len(LEARN_COLUMNS))
     atomic_save_npz(folder / "learn.npz", columns=np.array(LEARN_COLUMNS), rows=rows)
-    atomic_write_json(folder / "eval.json", {"final": final, "periodic": evals})
+    atomic_write_json(folder / "eval.json", {"final": final, "periodic": state.evals})
     _save_policy(agent, folder / "policy_final.pt")
     full = agent.state_dict()
     full.pop("replay")  # the final learner without its memory: a few MB, not committed
     buf = io.BytesIO()
     torch.save(full, buf)
     atomic_write_bytes(folder / "checkpoint_final.pt", buf.getvalue())
-    atomic_write_json(folder / "manifest.json", manifest(cfg, wall_s, agent, prov, resumes))
+    atomic_write_json(
+        folder / "manifest.json",
+        manifest(cfg, state.wall_s, agent, state.provenance, state.resumes),
+    )
     resume = folder / "resume.pt"
     if resume.exists():
         os.unlink(resume)
@@ -318,37 +289,45 @@ def manifest(
     }
 
 
+CHECKOUT = Path(__file__).resolve().parents[1]
+"""The checkout this code was loaded from (its git commit is the runs' provenance)."""
+
+
 def _git(*args: str) -> str:
     try:
-        out = subprocess.run(["git", *args], capture_output=True, text=True, timeout=10)
+        out = subprocess.run(
+            ["git", *args], capture_output=True, text=True, timeout=10, cwd=CHECKOUT
+        )
         return out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return ""
 
 
-# The code a process runs is the checkout as it was when this module was imported: a commit
-# made later (e.g. of finished results while `reproduce all` runs) does not change it.
-# results/ is data the pipeline writes, not code: regenerated tables do not make it dirty.
-_LOADED_COMMIT = _git("rev-parse", "HEAD")
-_LOADED_DIRTY = bool(
-    _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
-)
-if os.environ.get("REPRODUCE_COMMIT"):
-    # set where the checkout is not at hand: the Docker image (the commit baked in at build)
-    # and Ray workers (the driver's commit, reproduce/launch_ray.py)
-    _LOADED_COMMIT = os.environ["REPRODUCE_COMMIT"]
-    # None when the builder did not say (an image built without --build-arg DIRTY=...)
-    _LOADED_DIRTY = {"true": True, "false": False}.get(os.environ.get("REPRODUCE_DIRTY", ""))
+@functools.cache
+def code_identity() -> tuple[str, bool | None]:
+    """(commit, dirty) of the code this process runs, taken when its first run starts and
+    kept for the process's life: a commit made later (e.g. of finished results while
+    ``reproduce all`` runs) does not change the code a process has loaded. results/ is data
+    the pipeline writes, not code: regenerated tables do not make it dirty. Where the
+    checkout is not at hand, ``REPRODUCE_COMMIT`` / ``REPRODUCE_DIRTY`` say: the Docker
+    image (the commit baked in at build) and Ray workers (the driver's,
+    reproduce/launch_ray.py); dirty is None when the builder did not say."""
+    if os.environ.get("REPRODUCE_COMMIT"):
+        dirty = {"true": True, "false": False}.get(os.environ.get("REPRODUCE_DIRTY", ""))
+        return os.environ["REPRODUCE_COMMIT"], dirty
+    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
+    return _git("rev-parse", "HEAD"), bool(status)
 
 
 def provenance(device: str = "cpu") -> dict:
-    """The code (commit and dirty flag at import), versions and hardware of this process."""
+    """The code (``code_identity``), versions and hardware of this process."""
     import pettingzoo
 
+    commit, dirty = code_identity()
     return {
         "utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "commit": _LOADED_COMMIT,
-        "dirty": _LOADED_DIRTY,
+        "commit": commit,
+        "dirty": dirty,
         "versions": {
             "python": platform.python_version(),
             "torch": torch.__version__,

@@ -261,7 +261,9 @@ def test_keep_heap_is_accepted_by_glibc():
 
 
 def test_bench_runs_beside_the_reference(capsys):
-    assert main(["bench", "--quick"]) == 0
+    from tests.benchmarks.speed import run_bench
+
+    run_bench(quick=True)
     out = capsys.readouterr().out
     assert out.count("per-agent reference (mpe2 + PARL)") == 2 and out.count("speed-up") == 2
 

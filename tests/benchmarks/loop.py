@@ -22,6 +22,7 @@ import torch
 
 from paper_env import VectorEnv
 from reproduce.config import ExperimentConfig
+from reproduce.loop import run_episode
 from reproduce.memory import keep_heap
 from reproduce.train import make_agent
 
@@ -45,23 +46,22 @@ def main() -> None:
     phases = {"act": [], "env": [], "store": []}
     rounds, round_faults = [], []
     pc = time.perf_counter
+    last = {"t": 0.0, "faults": 0}
+
+    def clock(phase: str) -> None:  # reproduce/loop.py calls it after each phase of a step
+        now = pc()
+        if phase in phases:
+            phases[phase].append(now - last["t"])
+        elif phase == "learn" and agent.learn_rounds > last.get("rounds", 0):
+            rounds.append(now - last["t"])
+            round_faults.append(faults() - last["faults"])
+            last["rounds"] = agent.learn_rounds
+        if phase == "store":
+            last["faults"] = faults()
+        last["t"] = pc()
+
     for _ in range(args.episodes):
-        obs = env.reset()
-        for _ in range(env.max_cycles):
-            t0 = pc()
-            act = agent.act(obs, explore=True)
-            t1 = pc()
-            next_obs, rew, term, trunc, _ = env.step(act)
-            t2 = pc()
-            agent.store(obs, act, rew, next_obs, term, trunc)
-            t3, f3 = pc(), faults()
-            stats = agent.step_learn()
-            if stats is not None:
-                rounds.append(pc() - t3)
-                round_faults.append(faults() - f3)
-            for k, v in zip(phases, (t1 - t0, t2 - t1, t3 - t2), strict=True):
-                phases[k].append(v)
-            obs = next_obs
+        run_episode(agent, env, clock=clock)
     print(f"prediction {args.method}, {args.episodes} episodes, keep_heap={kept}")
     for k, v in phases.items():
         print(f"  {k:<6} {1e6 * float(np.median(v)):7.1f} us/step (median)")

@@ -1,26 +1,29 @@
-"""``reproduce bench``: training speed in episodes/s, beside a per-agent reference, one thread.
+"""``make bench``: training speed in episodes/s, beside a per-agent reference, one thread.
 
-Ours is the real training loop (``reproduce/train.py``'s act, step, store, learn) on the
+Run: ``python -m tests.benchmarks.speed [--quick]``.
+
+Ours is the real training loop (``reproduce/loop.py``'s act, step, store, learn) on the
 prediction scene, timed once with learning off (the first 1,028 episodes of a run) and
 once with a warm replay (every later episode). The reference is the straightforward
 stack, timed piece by piece in the same process: mpe2's ``simple_world_comm`` step with
 4+4 agents, one actor module call per agent, and PARL's per-agent learn round from
-``tests/reference/maddpg_per_agent.py`` (so it needs a source checkout). A 25,000-episode
+``tests/reference/maddpg_per_agent.py``. A 25,000-episode
 run is extrapolated from both; the issue's real 25,000-episode timing is ``reproduce
 train`` itself (its manifest records the wall time).
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
+import os
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from agents import MADDPGConfig, MPTNCEConfig, MultiAgent
 from paper_env import VectorEnv
+from reproduce.loop import run_episode
 
 EPISODE = 25
 PAPER_EPISODES = 25_000
@@ -31,13 +34,7 @@ def _loop(agent: MultiAgent, env: VectorEnv, episodes: int) -> float:
     """Seconds per episode of the training loop."""
     t = time.perf_counter()
     for _ in range(episodes):
-        obs = env.reset()
-        for _ in range(EPISODE):
-            act = agent.act(obs, explore=True)
-            nxt, rew, term, trunc, _ = env.step(act)
-            agent.store(obs, act, rew, nxt, term, trunc)
-            agent.step_learn()
-            obs = nxt
+        run_episode(agent, env)
     return (time.perf_counter() - t) / episodes
 
 
@@ -55,12 +52,8 @@ def ours(mptnce: MPTNCEConfig | None, episodes: int) -> tuple[float, float]:
     return cold, _loop(agent, env, episodes)
 
 
-def reference(mptnce: MPTNCEConfig | None, rounds: int) -> tuple[float, float] | None:
+def reference(mptnce: MPTNCEConfig | None, rounds: int) -> tuple[float, float]:
     """(s/episode before learning, s/episode while learning) of the per-agent stack."""
-    root = Path(__file__).resolve().parents[1]
-    if not (root / "tests" / "reference").is_dir():
-        return None
-    sys.path.insert(0, str(root))
     from tests.benchmarks import agents as ab
     from tests.benchmarks.env import mpe2_loop
     from tests.reference.maddpg_per_agent import PerAgentMADDPG, PerAgentReplay
@@ -105,11 +98,23 @@ def run_bench(quick: bool = False) -> None:
         mine = ours(m, episodes)
         rows = [("ours (batched)", mine)]
         ref = reference(m, rounds)
-        if ref is not None:
-            rows.append(("per-agent reference (mpe2 + PARL)", ref))
+        rows.append(("per-agent reference (mpe2 + PARL)", ref))
         for stack, (cold, warm) in rows:
             print(f"{label:<10} {stack:<34} {1 / warm:14.1f} {1 / cold:13.1f} "
                   f"{_minutes(cold, warm):12.1f} min")  # fmt: skip
-        if ref is not None:
-            print(f"{'':<10} speed-up while learning {ref[1] / mine[1]:.2f}x, "
-                  f"whole run {_minutes(*ref) / _minutes(*mine):.2f}x")  # fmt: skip
+        print(f"{'':<10} speed-up while learning {ref[1] / mine[1]:.2f}x, "
+              f"whole run {_minutes(*ref) / _minutes(*mine):.2f}x")  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a seconds-long version")
+    args = ap.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    t = time.time()
+    run_bench(quick=args.quick)
+    print(f"(bench took {time.time() - t:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
