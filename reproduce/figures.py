@@ -7,6 +7,9 @@ no pyplot, so no global backend or figure state). Figures only draw what ``metri
 - Fig. 6 / Fig. 10: (a) stable training times (D22), (b) stable reward values (D23);
   bars = across-seed means with 95% bootstrap intervals, dots = seeds, black diamonds =
   the paper's Table 4/5 values.
+
+Every number drawn comes from ``tables.compute_tables`` (bands, means, intervals); the
+figures only format it.
 """
 
 from __future__ import annotations
@@ -20,17 +23,11 @@ import seaborn as sns
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from . import metrics, stats
+from . import metrics
 from .paper_numbers import PAPER_DIR, paper_table
 from .runlog import RunLog
-from .tables import METHOD_LABEL, METHODS, seed_metrics
+from .tables import FIGURE_NAMES, METHOD_LABEL, METHODS, compute_tables, method_curves
 
-FIGURE_NAMES = {
-    ("prediction", "curves"): "fig5_prediction_curves",
-    ("prediction", "bars"): "fig6_prediction_bars",
-    ("tracking", "curves"): "fig9_tracking_curves",
-    ("tracking", "bars"): "fig10_tracking_bars",
-}
 PAPER_FIGURE = {"prediction": (5, 6), "tracking": (9, 10)}
 PANEL_TITLE = {"overall": "Overall", "detection": "Detection", "interference": "Interference"}
 COLORS = dict(zip(METHODS, sns.color_palette("colorblind", 2), strict=True))
@@ -46,36 +43,19 @@ def _save(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
     return [png, pdf]
 
 
-def _method_curves(
-    runs: Sequence[RunLog], experiment: str, method: str
-) -> tuple[dict[str, np.ndarray], int] | None:
-    """``{curve: [seeds, windows]}`` (cut to the shortest run) and the window, or None."""
-    chosen = sorted(
-        (r for r in runs if r.experiment == experiment and r.method == method),
-        key=lambda r: r.seed,
-    )
-    if not chosen:
-        return None
-    window = min(metrics.run_window(r) for r in chosen)
-    per_run = [
-        {k: metrics.window_means(v, window) for k, v in metrics.team_curves(r).items()}
-        for r in chosen
-    ]
-    n = min(m["overall"].size for m in per_run)
-    return {c: np.stack([m[c][:n] for m in per_run]) for c in metrics.CURVES}, window
-
-
 def fig_curves(
+    frames: dict[str, pd.DataFrame],
     runs: Sequence[RunLog],
     experiment: str,
     out_dir: Path,
     paper_dir: Path = PAPER_DIR,
-    rng_seed: int = 0,
 ) -> list[Path]:
-    """Fig. 5 (``prediction``) or Fig. 9 (``tracking``); returns the PNG and PDF paths
-    (none if the experiment has no runs). Dotted lines: the paper's stable rewards."""
-    data = {m: _method_curves(runs, experiment, m) for m in METHODS}
-    if all(v is None for v in data.values()):
+    """Fig. 5 (``prediction``) or Fig. 9 (``tracking``) from ``curve_bands``; returns the
+    PNG and PDF paths (none if the experiment has no runs). Dotted lines: the paper's
+    stable rewards; dashed: single seeds whose curve never became stable (D22)."""
+    bands = frames["curve_bands"]
+    bands = bands[bands["experiment"] == experiment]
+    if bands.empty:
         return []
     paper = paper_table("table4", paper_dir)
     with sns.axes_style("whitegrid"):
@@ -83,18 +63,18 @@ def fig_curves(
         axes = fig.subplots(1, 3)
         for ax, curve, letter in zip(axes, metrics.CURVES, "abc", strict=True):
             for method in METHODS:
-                if data[method] is None:
+                b = bands[(bands["method"] == method) & (bands["curve"] == curve)]
+                if b.empty:
                     continue
-                curves, window = data[method]
-                rng = stats.rng_for(rng_seed, "curve", experiment, curve, method)
-                mean, lo, hi = stats.curve_band(curves[curve], rng)
-                x = metrics.window_ends(mean.size, window)
+                x = b["episode"].to_numpy()
+                label = f"{METHOD_LABEL[method]} (n={int(b['seeds'].iloc[0])})"
+                ax.plot(x, b["mean"].to_numpy(), color=COLORS[method], label=label, lw=1.6)
+                ax.fill_between(x, b["lo"].to_numpy(), b["hi"].to_numpy(),
+                                color=COLORS[method], alpha=0.25, lw=0)  # fmt: skip
+                curves, window = method_curves(runs, experiment, method)
                 never = [
                     c for c in curves[curve] if metrics.stable_training_time(c, window) is None
                 ]
-                label = f"{METHOD_LABEL[method]} (n={curves[curve].shape[0]})"
-                ax.plot(x, mean, color=COLORS[method], label=label, lw=1.6)
-                ax.fill_between(x, lo, hi, color=COLORS[method], alpha=0.25, lw=0)
                 for k, c in enumerate(never):  # D22: these seeds' curves never became stable
                     ax.plot(x, c, color=COLORS[method], lw=0.7, ls="--", alpha=0.8,
                             label=f"{METHOD_LABEL[method]}: {len(never)} seed(s) never stable"
@@ -121,16 +101,13 @@ def fig_curves(
 
 
 def fig_bars(
-    runs: Sequence[RunLog] | pd.DataFrame,
-    experiment: str,
-    out_dir: Path,
-    paper_dir: Path = PAPER_DIR,
-    rng_seed: int = 0,
+    frames: dict[str, pd.DataFrame], experiment: str, out_dir: Path, paper_dir: Path = PAPER_DIR
 ) -> list[Path]:
     """Fig. 6 (``prediction``) or Fig. 10 (``tracking``): (a) stable training times,
-    (b) stable reward values per curve and method; returns the PNG and PDF paths (none
-    without runs). ``runs`` may be RunLogs or a ``tables.seed_metrics`` frame."""
-    sm = runs if isinstance(runs, pd.DataFrame) else seed_metrics(runs)
+    (b) stable reward values per curve and method, from Tables 5 and 4 (their means and
+    intervals) and ``seed_metrics`` (the dots); returns the PNG and PDF paths (none
+    without runs)."""
+    sm = frames["seed_metrics"]
     sm = sm[sm["experiment"] == experiment]
     if sm.empty:
         return []
@@ -144,14 +121,17 @@ def fig_bars(
         axes = fig.subplots(1, 2)
         for ax, (name, col, title, unit) in zip(axes, panels, strict=True):
             paper = paper_table(name, paper_dir)
+            table = frames[name]
             censored_label = "seed never stable (drawn at the episode budget)"
             for i, method in enumerate(METHODS):
                 offset = (i - 0.5) * width
                 for j, curve in enumerate(metrics.CURVES):
                     sel = (sm["method"] == method) & (sm["curve"] == curve)
                     x = sm.loc[sel, col].to_numpy(dtype=np.float64)
-                    rng = stats.rng_for(rng_seed, name, experiment, curve, method)
-                    s = stats.summarize(x, rng)
+                    row = table[(table["experiment"] == experiment) & (table["curve"] == curve)]
+                    s = {
+                        k: row[f"{method}_{k}"].iloc[0] for k in ("n", "mean", "mean_lo", "mean_hi")
+                    }
                     pos = j + offset
                     if s["n"]:
                         err = [[s["mean"] - s["mean_lo"]], [s["mean_hi"] - s["mean"]]]
@@ -200,16 +180,20 @@ def fig_bars(
 
 
 def write_figures(
-    runs: Sequence[RunLog], out_dir: Path, paper_dir: Path = PAPER_DIR, rng_seed: int = 0
+    runs: Sequence[RunLog],
+    out_dir: Path,
+    paper_dir: Path = PAPER_DIR,
+    rng_seed: int = 0,
+    frames: dict[str, pd.DataFrame] | None = None,
 ) -> dict[str, list[Path]]:
-    """Every figure that the runs allow, keyed by file stem (empty list: no runs)."""
-    sm = seed_metrics(runs)
+    """Every figure that the runs allow, keyed by file stem (empty list: no runs), drawn
+    from ``frames`` (``tables.compute_tables`` of the same runs; computed if not given)."""
+    if frames is None:
+        frames = compute_tables(runs, paper_dir, rng_seed)
     out = {}
     for experiment in PAPER_FIGURE:
         out[FIGURE_NAMES[(experiment, "curves")]] = fig_curves(
-            runs, experiment, out_dir, paper_dir, rng_seed
+            frames, runs, experiment, out_dir, paper_dir
         )
-        out[FIGURE_NAMES[(experiment, "bars")]] = fig_bars(
-            sm, experiment, out_dir, paper_dir, rng_seed
-        )
+        out[FIGURE_NAMES[(experiment, "bars")]] = fig_bars(frames, experiment, out_dir, paper_dir)
     return out

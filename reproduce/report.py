@@ -16,14 +16,15 @@ import pandas as pd
 
 from . import metrics
 from .calibrated_report import calibration_sections
-from .figures import FIGURE_NAMES, write_figures
+from .figures import write_figures
 from .paper_numbers import PAPER_DIR, paper_claims
 from .run_table import wall_time_summary
 from .runlog import RunLog, atomic_write_bytes, finished_runs, read_json
 from .tables import (
+    FIGURE_NAMES,
+    FIGURE_RULES,
     METHOD_LABEL,
     METHODS,
-    MIN_SEEDS,
     TABLE_FILES,
     compute_tables,
     write_tables,
@@ -38,41 +39,6 @@ HEADLINE = (
     ("tracking_convergence_11_76", "table5", "tracking", "overall"),
     ("tracking_ability_25_85", "table4", "tracking", "overall"),
 )
-FIGURE_CLAIMS = (
-    # claim id, figure file stem, experiment, curves whose Table 4/5 rows it rests on
-    ("fig5_curves", FIGURE_NAMES[("prediction", "curves")], "prediction", metrics.CURVES),
-    ("fig6_bars", FIGURE_NAMES[("prediction", "bars")], "prediction", ("overall",)),
-    ("fig9_curves", FIGURE_NAMES[("tracking", "curves")], "tracking", metrics.CURVES),
-    ("fig10_bars", FIGURE_NAMES[("tracking", "bars")], "tracking", ("overall",)),
-)
-FIGURE_RULES = (
-    "Figure verdicts combine the Table 4 and 5 verdicts of the rows each figure rests on "
-    "(Figs. 5 and 9: all three curves of their experiment; Figs. 6 and 10: the overall "
-    "rows), taking the first that applies: missing if any row is missing; inconclusive if "
-    "either method has fewer than 3 seeds; not reproduced "
-    "if any row is not reproduced, or (Figs. 5 and 9, whose claim includes 'every curve "
-    "becomes steady') if any seed of either method has a curve that never became stable "
-    "(D22); inconclusive if any row is inconclusive; direction only if any row is "
-    "direction only; reproduced if every row is reproduced."
-)
-CURVE_FIGURES = ("fig5_curves", "fig9_curves")
-
-
-def figure_verdict(
-    verdicts: Sequence[str], never_stable: int, curves_claim: bool, seeds: int
-) -> str:
-    """A figure's verdict from its rows' verdicts under ``FIGURE_RULES``; ``seeds`` is the
-    smaller of the two methods' seed counts."""
-    if "missing" in verdicts:
-        return "missing"
-    if seeds < MIN_SEEDS:
-        return "inconclusive"
-    if "not reproduced" in verdicts or (curves_claim and never_stable > 0):
-        return "not reproduced"
-    for v in ("inconclusive", "direction only"):
-        if v in verdicts:
-            return v
-    return "reproduced"
 
 
 def _run_info(run: RunLog) -> dict[str, Any]:
@@ -263,33 +229,20 @@ def write_results_readme(
         "| figure | the paper's claim | rows it rests on | verdict | files |",
         "|---|---|---|---|---|",
     ]
-    for claim_id, stem, experiment, curves in FIGURE_CLAIMS:
-        rows, verdicts = [], []
-        for name in ("table5", "table4"):
-            df = frames[name]
-            for _, r in df[(df["experiment"] == experiment) & df["curve"].isin(curves)].iterrows():
-                rows.append(f"{name} {r['curve']}: {r['verdict']}")
-                verdicts.append(r["verdict"])
-        times = frames["table5"][frames["table5"]["experiment"] == experiment]
-        never = int(sum(times[f"{m}_unstable"].sum() for m in METHODS))
-        curves_claim = claim_id in CURVE_FIGURES
-        if curves_claim:
-            rows.append(f"seed-curves never stable: {never}")
-        files = (figures or {}).get(stem, [])
-        has_runs = any(r.experiment == experiment for r in runs)
+    for r in tables["figures"].itertuples():
+        files = (figures or {}).get(r.stem, [])
+        has_runs = any(run.experiment == r.experiment for run in runs)
         if files and has_runs:
             links = ", ".join(
                 f"[{Path(f).suffix[1:].upper()}](figures/{Path(f).name})" for f in files
             )
-            embed = f"<br>![{stem}](figures/{stem}.png)"
+            embed = f"<br>![{r.stem}](figures/{r.stem}.png)"
         elif has_runs:
             links, embed = "not drawn yet (`reproduce figures`)", ""
         else:
             links, embed = "missing (no runs)", ""
-        seeds = min(int(times[f"{m}_n"].min()) for m in METHODS) if len(times) else 0
-        verdict = figure_verdict(verdicts, never, curves_claim, seeds)
         out.append(
-            f"| {stem} | {claims[claim_id].claim} | {'; '.join(rows)} | **{verdict}** | "
+            f"| {r.stem} | {claims[r.claim_id].claim} | {r.rests_on} | **{r.verdict}** | "
             f"{links}{embed} |"
         )
     counts = pd.concat([t4["verdict"], t5["verdict"]]).value_counts()
@@ -353,9 +306,10 @@ def make_figures(
     """``reproduce figures``: write ``results_dir/figures/*`` (Figs. 5, 6, 9, 10 that the
     runs allow) and, since they are cheap and the figures rest on them, the tables."""
     runs = _runs(runs_root)
-    written = write_figures(runs, Path(results_dir) / "figures", paper_dir, rng_seed)
+    frames = write_tables(runs, Path(results_dir) / "tables", paper_dir, rng_seed)
+    written = write_figures(runs, Path(results_dir) / "figures", paper_dir, rng_seed, frames)
     paths = [p for files in written.values() for p in files]
-    return paths + make_tables(runs_root, results_dir, rng_seed, paper_dir)
+    return paths + [Path(results_dir) / "tables" / name for name in TABLE_FILES]
 
 
 def make_readme(
@@ -384,6 +338,10 @@ def make_all(
     runs = _runs(runs_root)
     results_dir = Path(results_dir)
     frames = write_tables(runs, results_dir / "tables", paper_dir, rng_seed)
-    figs = write_figures(runs, results_dir / "figures", paper_dir, rng_seed) if figures else None
+    figs = (
+        write_figures(runs, results_dir / "figures", paper_dir, rng_seed, frames)
+        if figures
+        else None
+    )
     readme = write_results_readme(results_dir, frames, runs, figs, runs_root, paper_dir, note)
     return {"tables": frames, "figures": figs, "readme": readme, "runs": len(runs)}

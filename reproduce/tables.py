@@ -274,6 +274,77 @@ def _prediction_row(
     return row
 
 
+# ------------------------------------------------------------------------- figures
+FIGURE_NAMES = {
+    ("prediction", "curves"): "fig5_prediction_curves",
+    ("prediction", "bars"): "fig6_prediction_bars",
+    ("tracking", "curves"): "fig9_tracking_curves",
+    ("tracking", "bars"): "fig10_tracking_bars",
+}
+"""File stems of Figs. 5, 6, 9 and 10 (``reproduce/figures.py`` draws them)."""
+FIGURE_CLAIMS = (
+    # claim id, figure file stem, experiment, curves whose Table 4/5 rows it rests on
+    ("fig5_curves", FIGURE_NAMES[("prediction", "curves")], "prediction", metrics.CURVES),
+    ("fig6_bars", FIGURE_NAMES[("prediction", "bars")], "prediction", ("overall",)),
+    ("fig9_curves", FIGURE_NAMES[("tracking", "curves")], "tracking", metrics.CURVES),
+    ("fig10_bars", FIGURE_NAMES[("tracking", "bars")], "tracking", ("overall",)),
+)
+FIGURE_RULES = (
+    "Figure verdicts combine the Table 4 and 5 verdicts of the rows each figure rests on "
+    "(Figs. 5 and 9: all three curves of their experiment; Figs. 6 and 10: the overall "
+    "rows), taking the first that applies: missing if any row is missing; inconclusive if "
+    "either method has fewer than 3 seeds; not reproduced "
+    "if any row is not reproduced, or (Figs. 5 and 9, whose claim includes 'every curve "
+    "becomes steady') if any seed of either method has a curve that never became stable "
+    "(D22); inconclusive if any row is inconclusive; direction only if any row is "
+    "direction only; reproduced if every row is reproduced."
+)
+CURVE_FIGURES = ("fig5_curves", "fig9_curves")
+
+
+def figure_verdict(
+    verdicts: Sequence[str], never_stable: int, curves_claim: bool, seeds: int
+) -> str:
+    """A figure's verdict from its rows' verdicts under ``FIGURE_RULES``; ``seeds`` is the
+    smaller of the two methods' seed counts."""
+    if "missing" in verdicts:
+        return "missing"
+    if seeds < MIN_SEEDS:
+        return "inconclusive"
+    if "not reproduced" in verdicts or (curves_claim and never_stable > 0):
+        return "not reproduced"
+    for v in ("inconclusive", "direction only"):
+        if v in verdicts:
+            return v
+    return "reproduced"
+
+
+def figure_table(t4: pd.DataFrame, t5: pd.DataFrame) -> pd.DataFrame:
+    """Each figure's verdict under ``FIGURE_RULES`` from the Table 4 and 5 rows it rests on:
+    ``claim_id``, ``stem``, ``experiment``, ``rests_on`` (the rows and their verdicts),
+    ``never_stable`` (seed-curves), ``seeds`` (the smaller method's count), ``verdict``."""
+    frames, out = {"table4": t4, "table5": t5}, []
+    for claim_id, stem, experiment, curves in FIGURE_CLAIMS:
+        rows, verdicts = [], []
+        for name in ("table5", "table4"):
+            df = frames[name]
+            for _, r in df[(df["experiment"] == experiment) & df["curve"].isin(curves)].iterrows():
+                rows.append(f"{name} {r['curve']}: {r['verdict']}")
+                verdicts.append(r["verdict"])
+        times = t5[t5["experiment"] == experiment]
+        never = int(sum(times[f"{m}_unstable"].sum() for m in METHODS))
+        curves_claim = claim_id in CURVE_FIGURES
+        if curves_claim:
+            rows.append(f"seed-curves never stable: {never}")
+        seeds = min(int(times[f"{m}_n"].min()) for m in METHODS) if len(times) else 0
+        out.append({
+            "claim_id": claim_id, "stem": stem, "experiment": experiment,
+            "rests_on": "; ".join(rows), "never_stable": never, "seeds": seeds,
+            "verdict": figure_verdict(verdicts, never, curves_claim, seeds),
+        })  # fmt: skip
+    return pd.DataFrame(out)
+
+
 # ------------------------------------------------------------------------- writing
 def _csv_bytes(df: pd.DataFrame) -> bytes:
     """Plain CSV (``pandas.read_csv`` reads it with default arguments); the notes that go
@@ -384,21 +455,73 @@ TABLE_FILES = (
     "prediction_rate.csv",
     "prediction_rate.md",
     "seed_metrics.csv",
+    "figure_verdicts.csv",
+    "curve_bands.csv",
     "runs.csv",
     "README.md",
 )
 """What ``write_tables`` writes, in order."""
 
 
+def method_curves(
+    runs: Sequence[RunLog], experiment: str, method: str
+) -> tuple[dict[str, np.ndarray], int] | None:
+    """``{curve: [seeds, windows]}`` window means (cut to the shortest run, seeds in order)
+    and the window, or None without runs."""
+    chosen = sorted(
+        (r for r in runs if r.experiment == experiment and r.method == method),
+        key=lambda r: r.seed,
+    )
+    if not chosen:
+        return None
+    window = min(metrics.run_window(r) for r in chosen)
+    per_run = [
+        {k: metrics.window_means(v, window) for k, v in metrics.team_curves(r).items()}
+        for r in chosen
+    ]
+    n = min(m["overall"].size for m in per_run)
+    return {c: np.stack([m[c][:n] for m in per_run]) for c in metrics.CURVES}, window
+
+
+def curve_bands(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
+    """Figs. 5 and 9: per (experiment, method, curve) and window end, the mean across seeds
+    and its 95% bootstrap band (one resampling of seeds serves all windows of a curve), the
+    seeds, and how many of them never became stable (D22)."""
+    rows = []
+    for experiment in ("prediction", "tracking"):
+        for method in METHODS:
+            data = method_curves(runs, experiment, method)
+            if data is None:
+                continue
+            curves, window = data
+            for curve in metrics.CURVES:
+                rng = stats.rng_for(rng_seed, "curve", experiment, curve, method)
+                mean, lo, hi = stats.curve_band(curves[curve], rng)
+                never = sum(metrics.stable_training_time(c, window) is None for c in curves[curve])
+                for x, m, a, b in zip(metrics.window_ends(mean.size, window), mean, lo, hi,
+                                      strict=True):  # fmt: skip
+                    rows.append({
+                        "experiment": experiment, "method": method, "curve": curve,
+                        "episode": int(x), "mean": m, "lo": a, "hi": b,
+                        "seeds": curves[curve].shape[0], "never_stable": never,
+                    })  # fmt: skip
+    cols = ["experiment", "method", "curve", "episode", "mean", "lo", "hi", "seeds"]
+    return pd.DataFrame(rows, columns=[*cols, "never_stable"])
+
+
 def compute_tables(
     runs: Sequence[RunLog], paper_dir: Path = PAPER_DIR, rng_seed: int = 0
 ) -> dict[str, pd.DataFrame]:
-    """``table4``, ``table5``, ``prediction_rate``, ``seed_metrics`` and ``runs`` (the
-    manifests) frames, unwritten."""
+    """``table4``, ``table5``, ``prediction_rate``, ``seed_metrics``, ``curve_bands`` and
+    ``runs`` (the manifests) frames, unwritten: every statistic the figures and the README
+    show is computed here, once."""
     sm = seed_metrics(runs)
+    t4, t5 = table4(sm, paper_dir, rng_seed), table5(sm, paper_dir, rng_seed)
     return {
-        "table4": table4(sm, paper_dir, rng_seed),
-        "table5": table5(sm, paper_dir, rng_seed),
+        "figures": figure_table(t4, t5),
+        "curve_bands": curve_bands(runs, rng_seed),
+        "table4": t4,
+        "table5": t5,
         "prediction_rate": prediction_table(runs, rng_seed),
         "seed_metrics": sm,
         "runs": run_table(runs),
@@ -432,6 +555,12 @@ def write_tables(
     notes["prediction_rate.csv"] = PREDICTION_RULES
     atomic_write_bytes(out_dir / "seed_metrics.csv", _csv_bytes(sm))
     notes["seed_metrics.csv"] = ("Per-seed values behind table4/table5 (D21-D23).",)
+    atomic_write_bytes(out_dir / "figure_verdicts.csv", _csv_bytes(frames["figures"]))
+    notes["figure_verdicts.csv"] = (FIGURE_RULES,)
+    atomic_write_bytes(out_dir / "curve_bands.csv", _csv_bytes(frames["curve_bands"]))
+    notes["curve_bands.csv"] = (
+        "Figs. 5 and 9: window-mean curves, mean across seeds with 95% bootstrap band (D21).",
+    )
     atomic_write_bytes(out_dir / "runs.csv", _csv_bytes(frames["runs"]))
     notes["runs.csv"] = (
         "One row per finished run, from its manifest.json (wall time in seconds).",

@@ -284,3 +284,15 @@ def test_regenerated_mid_policy_is_the_half_way_one(tmp_path):
     np.savez_compressed(folder / "returns.npz", **returns)
     with pytest.raises(RuntimeError, match="differ from the committed returns"):
         regenerate(folder)
+
+
+def test_readme_formats_the_figure_verdicts_the_tables_computed(quick_results):
+    figs = pd.read_csv(quick_results / "tables" / "figure_verdicts.csv")
+    bands = pd.read_csv(quick_results / "tables" / "curve_bands.csv")
+    readme = (quick_results / "README.md").read_text()
+    assert len(figs) == 4 and set(bands["experiment"]) == {"prediction", "tracking"}
+    for r in figs.itertuples():
+        assert f"| {r.stem} |" in readme and f"| **{r.verdict}** |" in readme
+    assert (bands["lo"] <= bands["mean"] + 1e-9).all() and (
+        bands["mean"] <= bands["hi"] + 1e-9
+    ).all()

@@ -361,7 +361,7 @@ def test_direction_rules(lo, hi, n, want):
     ],
 )
 def test_figure_verdict_rules(verdicts, never, curves, seeds, want):
-    from reproduce.report import figure_verdict
+    from reproduce.tables import figure_verdict
 
     assert figure_verdict(verdicts, never, curves, seeds) == want
 
