@@ -15,7 +15,9 @@ from typing import Any
 
 import numpy as np
 
-EXPERIMENTS = ("prediction", "tracking")
+from . import protocol
+
+EXPERIMENTS = protocol.EXPERIMENTS
 SEEDS = (100, 101)
 """Calibration seeds, disjoint from the protocol's 0-9 so no verdict run selects itself."""
 TOLERANCE = 0.15
@@ -221,8 +223,8 @@ def training_plan(results: Path, episodes_override: dict | None = None) -> list[
 
 
 # ----- step 5: the calibrated protocol -------------------------------------------------
-PROTOCOL_SEEDS = tuple(range(10))
-METHODS = ("maddpg", "mptnce")
+PROTOCOL_SEEDS = protocol.SEEDS
+METHODS = protocol.METHODS
 
 
 def calibrated_root(results: Path) -> Path:

@@ -18,6 +18,7 @@ import pandas as pd
 from . import calibration as cal
 from . import metrics, stats
 from .paper_numbers import paper_table
+from .protocol import EPISODES
 from .runlog import atomic_write_bytes, atomic_write_json, finished_runs
 
 HELD_OUT_EPISODES = 5000
@@ -87,7 +88,7 @@ def calibration_frame(results: Path) -> pd.DataFrame:
         for k in metrics.CURVES:
             times = [r[f"time_{k}"] for r in seeds]
             # a curve that never stabilised counts as the whole budget (censored)
-            vals = [t if t is not None else 25_000 for t in times]
+            vals = [t if t is not None else EPISODES for t in times]
             row[f"stable_time_{k}"] = float(np.mean(vals)) if vals else math.nan
             row[f"paper_time_{k}"] = t5[(c.experiment, k)].maddpg
         row["held_out_pass"] = bool(seeds) and all(

@@ -20,9 +20,9 @@ import os
 import sys
 from pathlib import Path
 
-from .config import EXPERIMENTS, METHODS
+from .protocol import EXPERIMENTS, FINAL_SCENES, METHODS, SEEDS
 
-DEFAULT_SEEDS = "0-9"
+DEFAULT_SEEDS = f"{min(SEEDS)}-{max(SEEDS)}"
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -152,8 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument(
                 "--scenes",
                 type=_positive,
-                default=1000,
-                help="evaluation scenes per run (default 1000)",
+                default=FINAL_SCENES,
+                help=f"evaluation scenes per run (default {FINAL_SCENES})",
             )
     for name in ("figures", "tables", "compare", "render"):
         p = sub.add_parser(name, help=f"regenerate {name} from existing run data")

@@ -16,8 +16,9 @@ from typing import Any
 from agents.config import MADDPGConfig, MPTNCEConfig
 from paper_env import make_config
 
-EXPERIMENTS = ("prediction", "tracking")
-METHODS = ("maddpg", "mptnce")
+from .protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, WINDOW
+
+__all__ = ["EXPERIMENTS", "METHODS", "ExperimentConfig", "quick"]
 
 
 def _int(name: str, value: Any, lo: int) -> None:
@@ -35,7 +36,7 @@ class ExperimentConfig:
     """``maddpg`` (PARL's) or ``mptnce`` (Eq. 7 and Eq. 9 on top of it)."""
     seed: int = 0
     """Seeds the env, the replay sampler, the network init and the Gumbel noise."""
-    episodes: int = 25_000
+    episodes: int = EPISODES
     """Training episodes (D5: Table 3's 'maximum training times' 25,000)."""
     n_worlds: int = 1
     """Worlds stepped together; 1 is PARL's loop (learn rounds fall on PARL's exact steps)."""
@@ -45,13 +46,13 @@ class ExperimentConfig:
     """The learner (D1-D4, D8, D13-D15)."""
     mptnce: MPTNCEConfig = field(default_factory=MPTNCEConfig)
     """Eq. 7 / Eq. 9 coefficients and readings (D9-D11); ignored by ``maddpg``."""
-    window: int = 1000
+    window: int = WINDOW
     """D21: curves are means over windows of this many episodes (PARL's STAT_RATE)."""
     eval_every: int = 5000
     """Episodes between periodic evaluations of the greedy policy."""
     eval_episodes: int = 100
     """Episodes of each periodic evaluation."""
-    final_scenes: int = 1000
+    final_scenes: int = FINAL_SCENES
     """D24: scenes of the final prediction-rate / tracking evaluation."""
     checkpoint_every: int = 5000
     """Episodes between checkpoints (a crash loses at most this much of one run)."""

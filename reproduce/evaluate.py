@@ -17,6 +17,8 @@ import numpy as np
 
 from paper_env import VectorEnv
 
+from .protocol import PAPER_SCENES
+
 Policy = Callable[[list[np.ndarray]], np.ndarray]
 """Maps one ``[W, obs_dim_i]`` array per agent to actions ``[W, A, 5]``."""
 
@@ -50,7 +52,9 @@ def rollout(policy: Policy, scene_config, scenes: int, seed: int) -> dict[str, n
     }
 
 
-def evaluate(policy: Policy, scene_config, scenes: int, seed: int, paper_scenes: int = 100):
+def evaluate(
+    policy: Policy, scene_config, scenes: int, seed: int, paper_scenes: int = PAPER_SCENES
+):
     """Metrics of ``scenes`` fresh scenes (and of their first ``paper_scenes``, the paper's
     sample size). Counts are integers so Clopper-Pearson intervals can be computed later."""
     seed = seed + EVAL_SEED_OFFSET

@@ -23,11 +23,12 @@ from typing import Any
 import numpy as np
 from scipy.stats import beta
 
+from .protocol import PAPER_SCENES, WINDOW
 from .runlog import TEAMS, RunLog
 
 CURVES = ("overall", "detection", "interference")
 """Figure 5/9 panels (a), (b), (c) and the ``Curves`` column of Tables 4 and 5."""
-DEFAULT_WINDOW = 1000
+DEFAULT_WINDOW = WINDOW
 """D21: PARL's ``STAT_RATE``."""
 BAND = 0.10
 """D22: Section 4.1's 10%."""
@@ -274,7 +275,7 @@ def prediction_blocks(evaluation: Any) -> list[dict[str, Any]]:
 
 
 def prediction_rate(
-    evaluation: Any, alpha: float = 0.05, paper_scenes: int = 100
+    evaluation: Any, alpha: float = 0.05, paper_scenes: int = PAPER_SCENES
 ) -> list[dict[str, Any]]:
     """Prediction rates with Clopper-Pearson intervals, one dict per (scene count,
     definition): ``scenes``, ``definition``, ``successes``, ``rate``, ``ci_low``,

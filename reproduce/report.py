@@ -18,6 +18,7 @@ from . import metrics
 from .calibrated_report import calibration_sections
 from .figures import write_figures
 from .paper_numbers import PAPER_DIR, paper_claims
+from .protocol import EPISODES, PAPER_SCENES
 from .run_table import wall_time_summary
 from .runlog import RunLog, atomic_write_bytes, finished_runs, read_json
 from .tables import (
@@ -31,8 +32,7 @@ from .tables import (
     write_tables,
 )
 
-PAPER_EPISODES = 25_000
-"""D5: Table 3's 'maximum training times'."""
+PAPER_EPISODES = EPISODES
 HEADLINE = (
     # claim id, table, experiment, curve
     ("prediction_ability_23_52", "table5", "prediction", "overall"),
@@ -119,7 +119,7 @@ def _prediction_claims(pr: pd.DataFrame, claims: dict) -> list[str]:
     sel = pr[(pr["method"] == "mptnce") & (pr["definition"] == "random_detector_in_box")]
     present = sel[sel["seeds"] > 0]
     big = present.iloc[0] if len(present) else sel.iloc[0]
-    small = sel[sel["scenes"] == 100].iloc[0]
+    small = sel[sel["scenes"] == PAPER_SCENES].iloc[0]
 
     def cell(r: pd.Series) -> str:
         if not r["seeds"]:

@@ -19,6 +19,7 @@ import pandas as pd
 
 from . import metrics, stats
 from .paper_numbers import PAPER_DIR, PaperRow, paper_table
+from .protocol import EXPERIMENTS, FINAL_SCENES, PAPER_SCENES
 from .run_table import run_table
 from .runlog import RunLog, atomic_write_bytes
 
@@ -224,7 +225,7 @@ def prediction_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
             )
     definitions = list(metrics.SUCCESS_DEFINITIONS)
     definitions += sorted({d for (_, d, _) in per_seed} - set(definitions))
-    scenes = sorted({n for (_, _, n) in per_seed} | {1000, 100}, reverse=True)
+    scenes = sorted({n for (_, _, n) in per_seed} | {FINAL_SCENES, PAPER_SCENES}, reverse=True)
     rows = []
     for method in METHODS:
         for definition in definitions:
@@ -488,7 +489,7 @@ def curve_bands(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
     and its 95% bootstrap band (one resampling of seeds serves all windows of a curve), the
     seeds, and how many of them never became stable (D22)."""
     rows = []
-    for experiment in ("prediction", "tracking"):
+    for experiment in EXPERIMENTS:
         for method in METHODS:
             data = method_curves(runs, experiment, method)
             if data is None:

@@ -24,9 +24,10 @@ import torch
 from agents import MADDPGConfig, MPTNCEConfig, MultiAgent
 from paper_env import VectorEnv
 from reproduce.loop import run_episode
+from reproduce.protocol import EPISODES
 
 EPISODE = 25
-PAPER_EPISODES = 25_000
+PAPER_EPISODES = EPISODES
 WARM_EPISODES = 1028  # PARL's first update falls in episode 1,028 (learn_start 25,600)
 
 
