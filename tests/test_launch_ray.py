@@ -21,7 +21,6 @@ from reproduce.train import run_folder, train
 ray = pytest.importorskip("ray")
 
 RESULT_FILES = ("returns.npz", "eval.json", "policy_final.pt", "policy_mid.pt", "learn.npz")
-RAY = shutil.which("ray", path=str(Path(sys.executable).parent)) or "ray"
 
 
 def _digests(root: Path) -> dict:
@@ -34,21 +33,21 @@ def _digests(root: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def head():
-    # a short session folder: Ray's unix sockets live under it (108-character path limit)
+    """A real local Ray head with 2 CPUs, started by this process (``ray.init``) so that
+    shutting it down stops only its own processes (``ray stop`` would stop every Ray
+    instance here, such as another pytest worker's). Drivers in subprocesses join it by
+    address, with its session folder (short: Ray's unix sockets live under it)."""
     tmp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
-    env = {**os.environ, "RAY_TMPDIR": tmp}
-    for port in (6390 + os.getpid() % 500, 7390 + os.getpid() % 500):
-        cmd = [RAY, "start", "--head", "--num-cpus", "2", "--port", str(port),
-               "--include-dashboard", "false", "--disable-usage-stats"]  # fmt: skip
-        out = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
-        if out.returncode == 0:
-            break
-    assert out.returncode == 0, f"ray start failed:\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
-    yield f"127.0.0.1:{port}"
-    if ray.is_initialized():
-        ray.shutdown()
-    subprocess.run([RAY, "stop", "--force"], env=env, capture_output=True, timeout=120)
+    before = os.environ.get("RAY_TMPDIR")
+    os.environ["RAY_TMPDIR"] = tmp  # subprocess drivers look for the session here
+    ctx = ray.init(num_cpus=2, include_dashboard=False, _temp_dir=tmp, log_to_driver=False)
+    yield ctx.address_info["gcs_address"]
+    ray.shutdown()
     shutil.rmtree(tmp, ignore_errors=True)
+    if before is None:
+        os.environ.pop("RAY_TMPDIR", None)
+    else:
+        os.environ["RAY_TMPDIR"] = before
 
 
 @pytest.fixture(scope="module")
