@@ -203,7 +203,9 @@ def calibration_figure(df: pd.DataFrame, out: Path) -> list[Path]:
         ax = fig.add_subplot(1, 2, k + 1)
         d, i = cal.paper_point(e)
         tol = cal.TOLERANCE * cal.scale(e)
-        ax.add_patch(Rectangle((d - tol, i - tol), 2 * tol, 2 * tol, fill=False, ls="--", lw=1))
+        ax.add_patch(
+            Rectangle((d - tol, i - tol), 2 * tol, 2 * tol, fill=False, ls="--", lw=1, ec="black")
+        )
         ax.plot([d], [i], marker="*", ms=16, color="k", ls="none", label="paper MADDPG")
         sub = df[(df["experiment"] == e) & (df["n_seeds"] > 0)]
         palette = sns.color_palette("colorblind", max(len(sub), 1))
