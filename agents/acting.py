@@ -3,8 +3,9 @@
 Acting runs once per env step, where the cost is Python and kernel-launch overhead, not
 arithmetic. Agents of different observation sizes live in different stacks (one per
 group) for learning; for acting they are copied into one stack ``[N, d_max, H]`` whose
-first-layer rows beyond an agent's observation size are zero, so one ``baddbmm`` per
-layer serves every agent (8 agents, 1 world: tens of µs instead of 8 module calls).
+first-layer rows beyond an agent's observation size are zero (and, with mixed action
+sizes, logits beyond its action size are -inf), so one ``baddbmm`` per layer serves every
+agent (8 agents, 1 world: tens of µs instead of 8 module calls).
 The copy is refreshed whenever an actor parameter has changed (torch's in-place version
 counter), i.e. after each learn round or checkpoint load.
 """
@@ -48,7 +49,11 @@ class PaddedActors:
             for w, p in zip(ws, actor.params(), strict=True):
                 if p.dim() == 2:  # bias [G, out] -> [G, 1, out], ready for baddbmm
                     p = p.unsqueeze(1)
-                w[g.start : g.stop, : p.shape[1]] = p
+                w[g.start : g.stop, : p.shape[1], : p.shape[2]] = p
+            if g.act_dim < a:
+                # Mixed action sizes: padded logits are -inf, so the softmax (sample or
+                # predict) of the padded row is the agent's own softmax with 0 appended.
+                ws[5][g.start : g.stop, :, g.act_dim :] = float("-inf")
         self._weights, self._versions = ws, versions
 
     def logits(self, obs_list: Sequence[np.ndarray], worlds: int) -> Tensor:

@@ -47,7 +47,8 @@ class MultiAgent:
 
     Args:
         obs_dims: each agent's observation size, in agent order.
-        act_dim: action size of every agent (MPE: 5).
+        act_dim: action size of every agent (MPE: 5), or one size per agent
+            (``simple_world_comm``: the leader's 9 = move + say, 5 for the others).
         config: MADDPG settings (PARL's numbers by default).
         mptnce: MPT-NCE settings; None trains plain MADDPG.
         seed: root seed of every RNG stream.
@@ -56,7 +57,7 @@ class MultiAgent:
     def __init__(
         self,
         obs_dims: Sequence[int],
-        act_dim: int = 5,
+        act_dim: int | Sequence[int] = 5,
         config: MADDPGConfig | None = None,
         mptnce: MPTNCEConfig | None = None,
         seed: int = 0,
@@ -95,6 +96,9 @@ class MultiAgent:
         self.learn_rounds = 0
         """Learn rounds actually run."""
 
+        pad = np.arange(self.layout.act_dim)[None] >= np.array(self.layout.act_dims)[:, None]
+        self._padding = pad if pad.any() else None
+        """``[N, act_dim]``: the padding entries of an action array (mixed sizes only)."""
         # Index arrays between agent order (public arrays) and position order (stacks).
         same = self.layout.identity_order
         self._to_position = None if same else list(self.layout.order)
@@ -137,7 +141,8 @@ class MultiAgent:
         ``obs_list[i]``: agent i's observations ``[envs, obs_dim_i]``. ``explore=True``:
         the Gumbel-softmax sample (PARL 2.0.x executes it as the action; MPE reads the
         5-vector as a force); ``explore=False``: ``softmax(logits)``.
-        Returns float32 ``[envs, N, act_dim]`` in agent order."""
+        Returns float32 ``[envs, N, act_dim]`` in agent order; with mixed action sizes
+        ``act_dim`` is the largest and an agent's entries beyond its own size are 0."""
         x = self._actors.logits(obs_list, self._check_obs(obs_list, "obs_list"))  # [N, E, A]
         if explore:
             u = torch.empty_like(x).uniform_(
@@ -169,6 +174,11 @@ class MultiAgent:
         if self._check_obs(next_obs_list, "next_obs_list") != e:
             raise ValueError(f"next_obs_list has another number of worlds than obs_list ({e})")
         self._check_shape(actions, "actions", (e, self.layout.n_agents, self.layout.act_dim))
+        if self._padding is not None and np.any(np.asarray(actions)[:, self._padding]):
+            raise ValueError(
+                "actions beyond an agent's own action size must be 0 "
+                f"(sizes {list(self.layout.act_dims)})"
+            )
         self._check_shape(rewards, "rewards", (e, self.layout.n_agents))
         self._check_shape(terminated, "terminated", (e, self.layout.n_agents))
         done = np.asarray(terminated, dtype=bool)
@@ -216,7 +226,7 @@ class MultiAgent:
         return {
             "format": CHECKPOINT_FORMAT,
             "obs_dims": list(self.layout.obs_dims),
-            "act_dim": self.layout.act_dim,
+            "act_dim": self.layout.stored_act_dim(),
             "config": self.config.to_dict(),
             "mptnce": None if self.mptnce is None else asdict(self.mptnce),
             "seed": self.seed,
@@ -240,7 +250,7 @@ class MultiAgent:
             raise ValueError(f"checkpoint format {state.get('format')!r} != {CHECKPOINT_FORMAT}")
         mine = {
             "obs_dims": list(self.layout.obs_dims),
-            "act_dim": self.layout.act_dim,
+            "act_dim": self.layout.stored_act_dim(),
             "config": self.config.to_dict(),
             "mptnce": None if self.mptnce is None else asdict(self.mptnce),
         }

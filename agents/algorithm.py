@@ -43,7 +43,8 @@ objective (Eq. 9, random mutation). Its own-state critic (D10 'local') adds one
 auxiliary TD loss with its target copy and optimizer; D11 'lookahead' adds one set of
 Gumbel uniforms. Nothing else is overridden.
 
-Shapes: K learners of a pass, B minibatch rows, N agents, A action size, H hidden
+Shapes: K learners of a pass, B minibatch rows, N agents, A action size (the largest,
+with each agent's padding 0, where sizes differ: ``agents/layout.py``), H hidden
 width. [K] and [N] axes are in position order except in ``LearnStats`` (agent order).
 """
 
@@ -132,6 +133,10 @@ def _leaves(params: list[Tensor], rows: slice) -> list[Tensor]:
 
 def _rows_of(params: list[Tensor], rows: slice) -> list[Tensor]:
     return [p[rows] for p in params]
+
+
+def _joined(parts: list[Tensor]) -> Tensor:
+    return parts[0] if len(parts) == 1 else torch.cat(parts)
 
 
 class MADDPG:
@@ -265,6 +270,8 @@ class MADDPG:
         K·B rows, whose 2 MB temporaries leave the cache).
         ``next_obs[g] [K, B, G_g, d]``, ``u [K, B, N, A]`` -> ``[K, B, N, A]`` (K = 1 for a
         minibatch shared by all learners: target actions once per round)."""
+        if not self.layout.uniform_actions:
+            return self._mixed_target_actions(next_obs, u)
         logits = torch.empty_like(u)
         for g, actor in zip(self.layout.groups, self.target_model.actors, strict=True):
             ps = actor.params()
@@ -274,6 +281,20 @@ class MADDPG:
         if self.config.target_action == "sample":  # D14
             return gumbel_softmax(logits, u)
         return softmax(logits)
+
+    def _mixed_target_actions(self, next_obs: tuple[Tensor, ...], u: Tensor) -> Tensor:
+        """``target_actions`` when action sizes differ: each group's softmax over its own
+        size, written into zeros (the padding stays 0)."""
+        out = torch.zeros_like(u)
+        sample = self.config.target_action == "sample"  # D14
+        for g, actor in zip(self.layout.groups, self.target_model.actors, strict=True):
+            ps, a, rows = actor.params(), g.act_dim, slice(g.start, g.stop)
+            for i in range(u.shape[0]):
+                logits = mlp_forward_nograd(ps, next_obs[g.index][i].transpose(0, 1))
+                logits = logits.transpose(0, 1)  # [B, G_g, a]
+                act = gumbel_softmax(logits, u[i, :, rows, :a]) if sample else softmax(logits)
+                out[i, :, rows, :a] = act
+        return out
 
     def critic_first_layer(
         self, w1: Tensor, b1: Tensor, obs: tuple[Tensor, ...], act: Tensor
@@ -285,7 +306,8 @@ class MADDPG:
         k, b = w1.shape[0], act.shape[1]
         if act.shape[0] == 1 and k > 1:  # one minibatch shared by all K critics
             return self._shared_first_layer(w1, b1, obs, act)
-        out = torch.baddbmm(b1.unsqueeze(1), act.reshape(k, b, -1), self.model.act_rows(w1))
+        joint_act = self.model.joint_actions(act)
+        out = torch.baddbmm(b1.unsqueeze(1), joint_act, self.model.act_rows(w1))
         for rows, x in zip(self.model.obs_rows, obs, strict=True):
             # In place: an out-of-place baddbmm first copies ``out`` ([K, B, H]) into a new
             # tensor. Autograd allows it: baddbmm's backward never reads its ``input``.
@@ -303,7 +325,8 @@ class MADDPG:
         def stacked(rows) -> Tensor:  # [K, D_blk, H] -> [D_blk, K·H]
             return rows(w1).permute(1, 0, 2).reshape(-1, k * h)
 
-        out = torch.addmm(b1.reshape(1, k * h), act[0].flatten(1), stacked(self.model.act_rows))
+        joint_act = self.model.joint_actions(act)[0]
+        out = torch.addmm(b1.reshape(1, k * h), joint_act, stacked(self.model.act_rows))
         for rows, x in zip(self.model.obs_rows, obs, strict=True):
             out = torch.addmm(out, x[0].flatten(1), stacked(rows))
         return out.view(-1, k, h).transpose(0, 1).contiguous()  # later ops expect [K, B, H]
@@ -333,14 +356,26 @@ class MADDPG:
         -> ``[K, B]``. MADDPG (Eq. 4): ``Q_i(S, A with a_i = sample(π_i(o_i)))``."""
         return q_policy
 
-    def policy_logits(self, ctx: LearnContext, per_group: tuple[Tensor, ...]) -> Tensor:
+    def policy_logits(self, ctx: LearnContext, per_group: tuple[Tensor, ...]) -> list[Tensor]:
         """Each learner's online actor (the pass's autograd leaves) on its own slot of
-        ``per_group`` (``batch.obs`` or ``batch.next_obs``) -> logits ``[K, B, A]``."""
-        out = [
+        ``per_group`` (``batch.obs`` or ``batch.next_obs``) -> logits ``[M, B, act_dim_g]``
+        per plan part (the learners of one group)."""
+        return [
             mlp_forward(ps, part.own(per_group))
             for part, ps in zip(ctx.plan.parts, ctx.actor_params, strict=True)
         ]
-        return out[0] if len(out) == 1 else torch.cat(out)
+
+    def sample_policy(self, ctx: LearnContext, logits: list[Tensor], u: Tensor) -> Tensor:
+        """Gumbel-softmax samples of ``policy_logits`` with uniforms ``u [K, B, A]`` ->
+        ``[K, B, A]``, each learner's softmax over its own action size, padding 0."""
+        if self.layout.uniform_actions:
+            return gumbel_softmax(_joined(logits), u)
+        width = self.layout.act_dim
+        out = []
+        for part, x in zip(ctx.plan.parts, logits, strict=True):
+            a = gumbel_softmax(x, u[part.k, :, : part.act_dim])
+            out.append(torch.nn.functional.pad(a, (0, width - part.act_dim)))
+        return _joined(out)
 
     def _gradients(self, ctx: LearnContext) -> tuple[LearnStats, list[tuple[Trainable, list]]]:
         """Steps 3–4 and any auxiliary losses: the losses, then one backward pass.
@@ -360,13 +395,19 @@ class MADDPG:
         ctx.actor_params = [
             _leaves(self.model.actors[part.g].params(), part.local) for part in plan.parts
         ]
-        logits = self.policy_logits(ctx, batch.obs)
-        a_pi = gumbel_softmax(logits, ctx.noise.actor)
+        parts = self.policy_logits(ctx, batch.obs)
+        if self.layout.uniform_actions:
+            logits = _joined(parts)
+            a_pi = gumbel_softmax(logits, ctx.noise.actor)
+            penalty = logits.square().mean(dim=(1, 2))
+        else:  # PARL's mean(logits²) over each learner's own action size
+            a_pi = self.sample_policy(ctx, parts, ctx.noise.actor)
+            penalty = torch.cat([x.square().mean(dim=(1, 2)) for x in parts])
         w_own = plan.own_act_weight(critic[0]).detach()
         pre_pi = pre1.detach() + torch.bmm(a_pi - plan.own_act(batch.act), w_own)
         q_pi = mlp_head([p.detach() for p in critic], pre_pi).squeeze(-1)
         objective = self.actor_objective(ctx, q_pi)
-        actor_loss = -objective.mean(dim=1) + cfg.logit_reg * logits.square().mean(dim=(1, 2))
+        actor_loss = -objective.mean(dim=1) + cfg.logit_reg * penalty
 
         trained = [Trainable("critic", self.critic_opt, ctx.rows, critic)]
         trained += [
@@ -504,7 +545,7 @@ class MPTNCE(MADDPG):
         if m.policy_lookahead == "lookahead":
             plan, tp = ctx.plan, _rows_of(self.target_model.critic.params(), ctx.rows)
             logits_next = self.policy_logits(ctx, ctx.batch.next_obs)
-            a_look = gumbel_softmax(logits_next, ctx.noise.lookahead)
+            a_look = self.sample_policy(ctx, logits_next, ctx.noise.lookahead)
             delta = a_look - plan.own_act(ctx.a_next)
             pre = ctx.target_pre1 + torch.bmm(delta, plan.own_act_weight(tp[0]))
             q_look = mlp_head(tp, pre).squeeze(-1)

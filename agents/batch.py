@@ -113,6 +113,7 @@ class PlanPart:
         group = layout.groups[g]
         p0, p1 = max(rows.start, group.start), min(rows.stop, group.stop)
         self.g = g
+        self.act_dim = group.act_dim
         self.k = slice(p0 - rows.start, p1 - rows.start)
         self.local = slice(p0 - group.start, p1 - group.start)
         agents = [layout.order[p] for p in range(p0, p1)]
@@ -148,11 +149,8 @@ class LearnerPlan:
             if max(rows.start, g.start) < min(rows.stop, g.stop)
         ]
         agents = [layout.order[p] for p in range(rows.start, rows.stop)]
-        a = layout.act_dim
         self._k = torch.arange(len(agents), device=device).unsqueeze(1)
-        self._act_rows = torch.tensor(
-            [[layout.act_offset(i) + c for c in range(a)] for i in agents], device=device
-        )
+        self._act_rows = torch.tensor([layout.own_act_rows(i) for i in agents], device=device)
 
     def own_act(self, act: Tensor) -> Tensor:
         """Each learner's own action slot of ``act [K, B, N, A]`` (or ``[1, B, N, A]``,
@@ -164,5 +162,6 @@ class LearnerPlan:
 
     def own_act_weight(self, w1: Tensor) -> Tensor:
         """Rows of each learner's critic first layer (``w1 [K, D, H]``) that read its own
-        action -> ``[K, A, H]``."""
+        action -> ``[K, A, H]`` (padded as ``AgentLayout.own_act_rows`` says: multiply it
+        only by padded actions, whose padding is 0)."""
         return w1[self._k, self._act_rows]

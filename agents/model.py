@@ -6,11 +6,15 @@ weights and zero biases. A *stack* holds G such MLPs of the same shape as tensor
 without a transpose) and ``b{l}: [G, out]``; a forward pass is one ``baddbmm`` per layer
 for all G networks.
 
-* actors: one stack per group of equal observation size, ``obs_dim → act_dim`` logits;
+* actors: one stack per group of equal observation and action size, ``obs_dim → act_dim``
+  logits;
 * critic: one stack of N joint critics, input ``concat(obs_0 … obs_{N-1}, act_0 …
   act_{N-1})`` in agent order (PARL), output Q ``[N, B]``;
 * own-state critics (MPT-NCE, D10 'local'): one stack per group, input
   ``concat(obs_i, act_i)``, output ``[G, B]``.
+
+With mixed action sizes (``simple_world_comm``) each group's networks have its own sizes;
+the critic's input is PARL's, each agent's action at its own size (``agents/layout.py``).
 
 Stacks are indexed by *position* (``agents/layout.py``).
 """
@@ -123,11 +127,13 @@ class MAModel(nn.Module):
     def __init__(self, layout: AgentLayout, hidden: int = 64, own_critic: bool = False) -> None:
         super().__init__()
         self.layout = layout
-        a = layout.act_dim
-        self.actors = nn.ModuleList(StackedMLP(g.size, g.obs_dim, hidden, a) for g in layout.groups)
+        groups = layout.groups
+        self.actors = nn.ModuleList(
+            StackedMLP(g.size, g.obs_dim, hidden, g.act_dim) for g in groups
+        )
         self.critic = StackedMLP(layout.n_agents, layout.joint_dim, hidden, 1)
         self.own_critics = (
-            nn.ModuleList(StackedMLP(g.size, g.obs_dim + a, hidden, 1) for g in layout.groups)
+            nn.ModuleList(StackedMLP(g.size, g.obs_dim + g.act_dim, hidden, 1) for g in groups)
             if own_critic
             else None
         )
@@ -135,6 +141,19 @@ class MAModel(nn.Module):
         # so a critic's first layer is a sum of per-block products and never needs a concat.
         self.obs_rows = [RowSelect(layout.obs_rows(g)) for g in layout.groups]
         self.act_rows = RowSelect(layout.act_rows())
+        self._act_columns = None if layout.uniform_actions else layout.act_columns()
+        self._act_index: dict[torch.device, Tensor] = {}
+
+    def joint_actions(self, act: Tensor) -> Tensor:
+        """``act [K, B, N, A]`` (padded) -> ``[K, B, Σ act_dims]``: the critic's action input,
+        position order (a view when all agents share one action size)."""
+        flat = act.reshape(act.shape[0], act.shape[1], -1)
+        if self._act_columns is None:
+            return flat
+        idx = self._act_index.get(act.device)
+        if idx is None:
+            idx = self._act_index[act.device] = torch.tensor(self._act_columns, device=act.device)
+        return flat.index_select(2, idx)
 
     @torch.no_grad()
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:

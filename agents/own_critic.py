@@ -32,6 +32,12 @@ def _rows_of(params: list[Tensor], rows: slice) -> list[Tensor]:
     return [p[rows] for p in params]
 
 
+def _own_size(act: Tensor, part) -> Tensor:
+    """The part's learners' rows of padded actions ``[K, B, A]``, cut to their own size."""
+    x = act[part.k]
+    return x if x.shape[-1] == part.act_dim else x[..., : part.act_dim]
+
+
 class OwnCritic:
     """D10 'local' for an algorithm whose model holds ``own_critics`` (one stack a group)."""
 
@@ -56,7 +62,7 @@ class OwnCritic:
             for part in plan.parts:
                 target = self.algorithm.target_model.own_critics[part.g]
                 ps = _rows_of(target.params(), part.local)
-                x = torch.cat([part.own(b.next_obs), a_own[part.k]], dim=-1)
+                x = torch.cat([part.own(b.next_obs), _own_size(a_own, part)], dim=-1)
                 values.append(mlp_forward(ps, x).squeeze(-1))
             ctx.cache["own_next"] = torch.cat(values)
         return ctx.cache["own_next"]
@@ -72,7 +78,8 @@ class OwnCritic:
         out = []
         for part in plan.parts:
             leaves = _leaves(self.algorithm.model.own_critics[part.g].params(), part.local)
-            q_own = mlp_forward(leaves, torch.cat([part.own(b.obs), act_own[part.k]], dim=-1))
+            x = torch.cat([part.own(b.obs), _own_size(act_own, part)], dim=-1)
+            q_own = mlp_forward(leaves, x)
             loss = (q_own.squeeze(-1) - y_own[part.k]).square().mean(dim=1)
             out.append((Trainable(f"own{part.g}", self.opts[part.g], part.local, leaves), loss))
         return out

@@ -17,10 +17,12 @@ import numpy as np
 
 from paper_env import VectorEnv
 
+from .loop import env_actions
 from .protocol import PAPER_SCENES
 
 Policy = Callable[[list[np.ndarray]], np.ndarray]
-"""Maps one ``[W, obs_dim_i]`` array per agent to actions ``[W, A, 5]``."""
+"""Maps one ``[W, obs_dim_i]`` array per agent to actions ``[W, A, act_dim]`` (padded
+where action sizes differ, ``reproduce/loop.py``)."""
 
 EVAL_SEED_OFFSET = 10_000_019  # evaluation scenes never coincide with training episodes
 
@@ -33,7 +35,7 @@ def rollout(policy: Policy, scene_config, scenes: int, seed: int) -> dict[str, n
     returns = np.zeros((scenes, env.n_agents))
     hits = np.zeros((scenes, env.n_agents))
     while True:
-        obs, rew, _, trunc, info = env.step(policy(obs))
+        obs, rew, _, trunc, info = env.step(env_actions(env, policy(obs)))
         returns += rew
         hits += info["collisions"]
         if trunc.all():

@@ -29,7 +29,7 @@ def run_episode(
         act = agent.act(obs, explore=True)  # (b): A_t = pi(S_t), a Gumbel sample
         if clock:
             clock("act")
-        next_obs, rew, term, trunc, _ = env.step(act)
+        next_obs, rew, term, trunc, _ = env.step(env_actions(env, act))
         if clock:
             clock("env")
         agent.store(obs, act, rew, next_obs, term, trunc)  # (c): into D
@@ -43,3 +43,13 @@ def run_episode(
         total += rew
         obs = next_obs
     return total
+
+
+def env_actions(env, act: np.ndarray):
+    """The learner's padded actions ``[W, A, act_dim]`` as ``env.step`` takes them: the
+    array itself, or per-agent arrays at each agent's own size where sizes differ
+    (``simple_world_comm``'s leader moves and speaks: 9 entries, the others 5)."""
+    dims = env.action_dims
+    if all(d == act.shape[-1] for d in dims):
+        return act
+    return [act[:, i, :d] for i, d in enumerate(dims)]

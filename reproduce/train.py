@@ -49,9 +49,12 @@ def run_folder(results: Path, cfg: ExperimentConfig) -> Path:
     return Path(results) / "runs" / cfg.experiment / cfg.method / f"seed{cfg.seed}"
 
 
-def make_agent(cfg: ExperimentConfig, obs_dims: list[int]) -> MultiAgent:
+def make_agent(
+    cfg: ExperimentConfig, obs_dims: list[int], act_dims: list[int] | None = None
+) -> MultiAgent:
+    """The run's learner; ``act_dims`` per agent (MPE's 5 for every agent when None)."""
     mptnce = cfg.mptnce if cfg.method == "mptnce" else None
-    return MultiAgent(obs_dims, 5, cfg.maddpg, mptnce, seed=cfg.seed)
+    return MultiAgent(obs_dims, act_dims or 5, cfg.maddpg, mptnce, seed=cfg.seed)
 
 
 def teams_of(names: list[str]) -> list[str]:
@@ -100,7 +103,7 @@ def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int 
     started = time.time()
     env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
     env.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
-    agent = make_agent(cfg, env.obs_dims)
+    agent = make_agent(cfg, env.obs_dims, env.action_dims)
     team_rows = _team_rows(teams_of(env.agent_names))
     if status == "resume":
         state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
@@ -221,10 +224,15 @@ def _save_policy(agent: MultiAgent, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def load_policy(cfg: ExperimentConfig, obs_dims: list[int], path: Path | None) -> MultiAgent:
+def load_policy(
+    cfg: ExperimentConfig,
+    obs_dims: list[int],
+    path: Path | None,
+    act_dims: list[int] | None = None,
+) -> MultiAgent:
     """A learner with the actors of ``path``; ``None`` gives the run's initial weights
     (they follow from the seed, so no file is needed)."""
-    agent = make_agent(cfg, obs_dims)
+    agent = make_agent(cfg, obs_dims, act_dims)
     if path is None:
         return agent
     weights = torch.load(path, map_location=agent.device, weights_only=True)

@@ -32,6 +32,12 @@ from tests.reference.maddpg_per_agent import (
 
 NON_CONTIGUOUS = [6, 8, 6]  # agents 0 and 2 share a stack: position order != agent order
 SCENE_LIKE = [5, 5, 7, 7]
+# simple_world_comm's shape in small: a leader that moves and speaks (9), two adversaries
+# of the leader's observation size (5), two good agents (5)
+WORLD_COMM_LIKE = ([10, 10, 10, 7, 7], [9, 5, 5, 5, 5])
+# the 9-wide agent between two 5-wide ones of its observation size: position order
+# [0, 2, 1] != agent order, so the padded action slots are permuted too
+MIXED_NON_CONTIGUOUS = ([6, 6, 6], [5, 9, 5])
 MPTNCE_VARIANTS = [
     MPTNCEConfig(target_form=t, own_q=o, policy_lookahead=p)
     for t, o, p in itertools.product(
@@ -42,19 +48,19 @@ MPTNCE_VARIANTS = [
 ]
 
 
-def build(obs_dims, cfg, mptnce, dtype, seed=1):
-    layout = AgentLayout(obs_dims, 5)
+def build(obs_dims, cfg, mptnce, dtype, seed=1, act_dims=5):
+    layout = AgentLayout(obs_dims, act_dims)
     model = MAModel(layout, cfg.hidden, own_critic=mptnce is not None and mptnce.own_q == "local")
     model.reset_parameters(torch.Generator().manual_seed(seed))
     model.to(dtype)
     alg = MADDPG(model, cfg) if mptnce is None else MPTNCE(model, cfg, mptnce)
-    ref = PerAgentMADDPG(obs_dims, 5, cfg, mptnce, dtype=dtype)
+    ref = PerAgentMADDPG(obs_dims, act_dims, cfg, mptnce, dtype=dtype)
     copy_to_reference(alg, ref)
     return layout, alg, ref
 
 
-def run_rounds(obs_dims, cfg, mptnce, rounds=2, batch=48, dtype=torch.float64, seed=2):
-    layout, alg, ref = build(obs_dims, cfg, mptnce, dtype)
+def run_rounds(obs_dims, cfg, mptnce, rounds=2, batch=48, dtype=torch.float64, seed=2, act_dims=5):
+    layout, alg, ref = build(obs_dims, cfg, mptnce, dtype, act_dims=act_dims)
     gen = torch.Generator().manual_seed(seed)
     shared = not cfg.independent_indices
     n = len(obs_dims)
@@ -84,6 +90,34 @@ def test_batched_equals_per_agent_reference_float64(mptnce, order) -> None:
     assert max(diffs.values()) < 1e-9, diffs
 
 
+@pytest.mark.parametrize("shape", [WORLD_COMM_LIKE, MIXED_NON_CONTIGUOUS], ids=["wc", "perm"])
+@pytest.mark.parametrize("order", ["simultaneous", "sequential"])
+@pytest.mark.parametrize(
+    "mptnce",
+    [None, MPTNCEConfig(), MPTNCEConfig(own_q="masked"), MPTNCEConfig(policy_lookahead="none")],
+    ids=label,
+)
+def test_batched_equals_per_agent_with_mixed_action_sizes(shape, order, mptnce) -> None:
+    """Per-agent action sizes (simple_world_comm's leader): the padded batched learner
+    gives the reference's update, every agent's networks at its own size."""
+    obs_dims, act_dims = shape
+    cfg = MADDPGConfig(hidden=32, update_order=order)
+    alg, ref = run_rounds(obs_dims, cfg, mptnce, act_dims=act_dims)
+    for g, actor in zip(alg.layout.groups, alg.model.actors, strict=True):
+        assert actor.w3.shape[-1] == g.act_dim == act_dims[g.members[0]]
+        assert {act_dims[i] for i in g.members} == {g.act_dim}
+    diffs = weight_diffs(alg, ref)
+    assert max(diffs.values()) < 1e-9, diffs
+
+
+@pytest.mark.parametrize("shared", [False, True], ids=["own-indices", "shared-indices"])
+def test_mixed_action_sizes_with_other_settings(shared) -> None:
+    cfg = MADDPGConfig(hidden=32, independent_indices=not shared, target_action="greedy")
+    alg, ref = run_rounds(*WORLD_COMM_LIKE[:1], cfg, MPTNCEConfig(), act_dims=WORLD_COMM_LIKE[1])
+    diffs = weight_diffs(alg, ref)
+    assert max(diffs.values()) < 1e-9, diffs
+
+
 @pytest.mark.parametrize(
     "cfg",
     [
@@ -108,20 +142,27 @@ def _double(x):
     return x if x is None or not isinstance(x, torch.Tensor) else x.double()
 
 
+@pytest.mark.parametrize(
+    "shape",
+    [([12, 12, 10, 10], 5), ([34, 34, 34, 34, 28, 28], [9, 5, 5, 5, 5, 5])],
+    ids=["scene-like", "world-comm"],
+)
 @pytest.mark.parametrize("mptnce", [None, MPTNCEConfig(), MPTNCEConfig(own_q="masked")], ids=label)
-def test_float32_losses_and_gradients_equal_the_exact_values(mptnce) -> None:
-    """Prediction-scene-like widths in float32: the losses and clipped gradients (what
-    Adam is fed) equal, to 1e-6, the reference's computed in float64 from the same
-    float32 weights and inputs. (The float32 reference itself is off by up to ~1e-5 here,
-    in one agent's actor gradient, so it is not the yardstick.)"""
-    obs_dims = [12, 12, 10, 10]
+def test_float32_losses_and_gradients_equal_the_exact_values(mptnce, shape) -> None:
+    """Prediction-scene-like widths (and simple_world_comm's, with the leader's 9-wide
+    action) in float32: the losses and clipped gradients (what Adam is fed) equal, to
+    1e-6, the reference's computed in float64 from the same float32 weights and inputs.
+    (The float32 reference itself is off by up to ~1e-5 here, in one agent's actor
+    gradient, so it is not the yardstick.)"""
+    obs_dims, act_dims = shape
+    n = len(obs_dims)
     cfg = MADDPGConfig(hidden=64)
-    layout, alg, _ = build(obs_dims, cfg, mptnce, torch.float32)
-    ref = PerAgentMADDPG(obs_dims, 5, cfg, mptnce, dtype=torch.float64)
+    layout, alg, _ = build(obs_dims, cfg, mptnce, torch.float32, act_dims=act_dims)
+    ref = PerAgentMADDPG(obs_dims, act_dims, cfg, mptnce, dtype=torch.float64)
     copy_to_reference(alg, ref)
     gen = torch.Generator().manual_seed(3)
-    batch = random_batch(layout, 4, 256, gen)
-    noise = alg.draw_noise(4, 256, gen)
+    batch = random_batch(layout, n, 256, gen)
+    noise = alg.draw_noise(n, 256, gen)
     stats, grads = alg.compute_gradients(batch, noise)
     batch64 = type(batch)(**{k: _double(v) for k, v in vars(batch).items()})
     noise64 = type(noise)(**{k: _double(v) for k, v in vars(noise).items()})
@@ -141,7 +182,7 @@ def test_float32_losses_and_gradients_equal_the_exact_values(mptnce) -> None:
             mine = grads[f"{stack}.{kind}{layer[2]}"][row].double()
             torch.testing.assert_close(mine, value, rtol=0, atol=1e-6, msg=f"agent {i} {key}")
             checked += 1
-    assert checked == 4 * 6 * (3 if mptnce is not None and mptnce.own_q == "local" else 2)
+    assert checked == n * 6 * (3 if mptnce is not None and mptnce.own_q == "local" else 2)
 
 
 def test_the_update_order_matters_so_the_order_tests_can_fail() -> None:

@@ -92,13 +92,14 @@ class RefAgent:
     """One agent's networks, targets and optimizers."""
 
     def __init__(
-        self, index: int, obs_dims, act_dim: int, cfg: MADDPGConfig, own: bool, dtype
+        self, index: int, obs_dims, act_dims: list[int], cfg: MADDPGConfig, own: bool, dtype
     ) -> None:
         h, o = cfg.hidden, cfg.optim
         self.index = index
-        self.actor = Actor(obs_dims[index], act_dim, h).to(dtype)
-        self.critic = Critic(sum(obs_dims) + act_dim * len(obs_dims), h).to(dtype)
-        self.own_critic = Critic(obs_dims[index] + act_dim, h).to(dtype) if own else None
+        a = act_dims[index]
+        self.actor = Actor(obs_dims[index], a, h).to(dtype)
+        self.critic = Critic(sum(obs_dims) + sum(act_dims), h).to(dtype)
+        self.own_critic = Critic(obs_dims[index] + a, h).to(dtype) if own else None
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.target_own = copy.deepcopy(self.own_critic).requires_grad_(False) if own else None
@@ -124,12 +125,13 @@ class RefAgent:
 
 
 class PerAgentMADDPG:
-    """N ``RefAgent``s learning in PARL's loop; ``mptnce`` selects MPT-NCE."""
+    """N ``RefAgent``s learning in PARL's loop; ``mptnce`` selects MPT-NCE. ``act_dim``: one
+    action size for all, or one per agent (each agent's tensors at its own size)."""
 
     def __init__(
         self,
         obs_dims,
-        act_dim: int = 5,
+        act_dim: int | list[int] = 5,
         config: MADDPGConfig | None = None,
         mptnce: MPTNCEConfig | None = None,
         dtype: torch.dtype = torch.float32,
@@ -137,9 +139,11 @@ class PerAgentMADDPG:
         self.cfg = MADDPGConfig() if config is None else config
         self.m = mptnce
         self.obs_dims = list(obs_dims)
+        n = len(obs_dims)
+        self.act_dims = [act_dim] * n if isinstance(act_dim, int) else list(act_dim)
         own = mptnce is not None and mptnce.own_q == "local"
         self.agents = [
-            RefAgent(i, self.obs_dims, act_dim, self.cfg, own, dtype) for i in range(len(obs_dims))
+            RefAgent(i, self.obs_dims, self.act_dims, self.cfg, own, dtype) for i in range(n)
         ]
 
     # ------------------------------------------------------------------ weights --------
@@ -298,8 +302,9 @@ class PerAgentMADDPG:
 
 
 def unpack(layout, batch, noise) -> tuple[list[AgentBatch], list[AgentNoise]]:
-    """The batched code's ``Batch``/``Noise`` (position order) as per-agent structures."""
-    pos = layout.position
+    """The batched code's ``Batch``/``Noise`` (position order, padded actions) as per-agent
+    structures, each agent's actions and uniforms at its own size."""
+    pos, dims = layout.position, layout.act_dims
 
     def per_agent(per_group, p):
         out = []
@@ -316,7 +321,7 @@ def unpack(layout, batch, noise) -> tuple[list[AgentBatch], list[AgentNoise]]:
         batches.append(
             AgentBatch(
                 obs_n=per_agent(batch.obs, q),
-                act_n=[batch.act[q, :, pos[j]] for j in range(layout.n_agents)],
+                act_n=[batch.act[q, :, pos[j], : dims[j]] for j in range(layout.n_agents)],
                 rew=batch.rew[p],
                 next_obs_n=per_agent(batch.next_obs, q),
                 done=batch.done[p],
@@ -324,9 +329,9 @@ def unpack(layout, batch, noise) -> tuple[list[AgentBatch], list[AgentNoise]]:
         )
         noises.append(
             AgentNoise(
-                target=[noise.target[t, :, pos[j]] for j in range(layout.n_agents)],
-                actor=noise.actor[p],
-                lookahead=None if noise.lookahead is None else noise.lookahead[p],
+                target=[noise.target[t, :, pos[j], : dims[j]] for j in range(layout.n_agents)],
+                actor=noise.actor[p, :, : dims[k]],
+                lookahead=None if noise.lookahead is None else noise.lookahead[p, :, : dims[k]],
             )
         )
     return batches, noises
@@ -381,6 +386,8 @@ def random_batch(
         return tuple(rand(k, batch_size, g.size, g.obs_dim) for g in layout.groups)
 
     act = rand(k, batch_size, layout.n_agents, layout.act_dim, normal=False)
+    pad = torch.arange(layout.act_dim) >= torch.tensor(layout.act_dims)[list(layout.order), None]
+    act = act.masked_fill(pad, 0.0)  # each agent's action at its own size, padding 0
     return Batch(
         obs=obs(),
         act=act / act.sum(-1, keepdim=True),
