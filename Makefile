@@ -31,7 +31,8 @@ reproduce: $(STAMP)
 	$(VENV)/bin/reproduce all --jobs $(JOBS) --results $(RESULTS)
 
 ## figures and tables from existing run data, no training
-## (and, where the results folder holds them, the calibration and the calibrated protocol)
+## (and, where the results folder holds them, the calibration, the calibrated protocol,
+## the benchmark and the robustness study)
 figures: $(STAMP)
 	$(VENV)/bin/reproduce figures --results $(RESULTS)
 	$(VENV)/bin/reproduce tables --results $(RESULTS)
@@ -39,13 +40,17 @@ figures: $(STAMP)
 		$(VENV)/bin/reproduce calibrate table --results $(RESULTS); fi
 	if [ -d $(RESULTS)/calibrated/runs ]; then \
 		$(VENV)/bin/reproduce calibrate report --results $(RESULTS); fi
+	if [ -d $(RESULTS)/benchmark/runs ]; then \
+		$(VENV)/bin/reproduce benchmark report --results $(RESULTS); fi
+	if [ -d $(RESULTS)/robustness ]; then \
+		$(VENV)/bin/reproduce robustness report --results $(RESULTS); fi
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
 
 ## regenerate from the committed run logs and fail if any table or the verdicts changed
 verify-results: figures
 	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md \
-		$(RESULTS)/calibration $(RESULTS)/calibrated
+		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo

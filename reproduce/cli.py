@@ -6,6 +6,8 @@
     reproduce render                       # Figures 4, 7, 8 from saved policies
     reproduce status | eval | demo
     reproduce calibrate screen|train|status|table   # the scene calibration
+    reproduce benchmark train|status|report         # MPE's simple_tag, simple_world_comm
+    reproduce robustness train|status|report        # MPT-NCE's readings (D9-D11, Table 3)
     reproduce config --describe            # every config field, default and D-ID
     reproduce-all [--quick]                # all, then figures, tables and compare
 
@@ -20,7 +22,7 @@ import os
 import sys
 from pathlib import Path
 
-from .protocol import EXPERIMENTS, FINAL_SCENES, METHODS, SEEDS
+from .protocol import BENCHMARKS, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, SEEDS
 
 DEFAULT_SEEDS = f"{min(SEEDS)}-{max(SEEDS)}"
 
@@ -121,9 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train one run")
     p.add_argument(
         "--experiment",
-        choices=EXPERIMENTS,
+        choices=SCENES,
         required=True,
-        help="Section 4.2 prediction or Section 4.3 tracking",
+        help="Section 4.2 prediction, Section 4.3 tracking, or a benchmark scene",
     )
     p.add_argument("--method", choices=METHODS, required=True, help="maddpg or mptnce")
     p.add_argument("--seed", type=_non_negative, default=0, help="run seed (default 0)")
@@ -168,9 +170,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
     _launcher_args(p)
+    for name, what, choices in (
+        ("benchmark", "MADDPG vs MPT-NCE on MPE's simple_tag and simple_world_comm "
+         "(results/benchmark/)", BENCHMARKS),
+        ("robustness", "MPT-NCE's readings D9-D11 and Table 3 on the calibrated scenes "
+         "(results/robustness/)", None),
+    ):  # fmt: skip
+        p = sub.add_parser(name, help=what)
+        p.add_argument("step", choices=("train", "status", "report"),
+                       help="train (resumable), status, or report: tables and figure")  # fmt: skip
+        p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
+        p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
+        p.add_argument("--seeds", type=parse_seeds, default=None, help="default: the study's")
+        p.add_argument("--quick", action="store_true", help="minutes-long shrunken runs")
+        p.add_argument("--only", default=None,
+                       help="comma-separated subset of the "
+                       + ("scenes: " + ",".join(choices) if choices else "readings"))  # fmt: skip
+        _launcher_args(p)
     p = sub.add_parser("config", help="every config field, its default and its reading (D-ID)")
     p.add_argument("--describe", action="store_true", help="print the fields (the default)")
-    p.add_argument("--experiment", choices=EXPERIMENTS, default="prediction",
+    p.add_argument("--experiment", choices=SCENES, default="prediction",
                    help="whose scene fields (default prediction)")  # fmt: skip
     p = sub.add_parser("regenerate-mid", help="retrain seed 0's runs to half-way for "
                        "their mid-training policy (Fig. 4b), checking the returns")  # fmt: skip
@@ -244,6 +263,15 @@ def _dispatch(args) -> int:
     if args.command == "calibrate":
         return commands.calibrate(args.step, args.results, args.jobs, args.launcher,
                                   args.address)  # fmt: skip
+    if args.command in ("benchmark", "robustness"):
+        from . import robustness
+
+        allowed = BENCHMARKS if args.command == "benchmark" else robustness.NAMES
+        only = None if args.only is None else _choices(args.only, allowed, "--only")
+        if args.step == "train":
+            _check_results(args.results)
+        return commands.study(args.command, args.step, args.results, args.jobs, args.quick,
+                              args.seeds, only, args.launcher, args.address)  # fmt: skip
     if args.command in ("figures", "tables", "compare", "render"):
         return getattr(commands, args.command)(args.results)
     overrides = parse_set(args.set)

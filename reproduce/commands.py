@@ -210,6 +210,38 @@ def calibrate(
     return run_all(plan, results, jobs, "calibration", launcher, address)
 
 
+def study(
+    name: str,
+    step: str,
+    results: Path,
+    jobs: int,
+    is_quick: bool = False,
+    seeds=None,
+    only=None,
+    launcher: str = "local",
+    address: str | None = None,
+) -> int:
+    """``reproduce benchmark|robustness train|status|report``: the two studies of whether
+    MPT-NCE's advantage shows anywhere (reproduce/benchmark.py, reproduce/robustness.py).
+    ``only``: a subset of the study's scenes (benchmark) or readings (robustness)."""
+    from . import benchmark, robustness
+
+    module = {"benchmark": benchmark, "robustness": robustness}[name]
+    kwargs: dict = {"is_quick": is_quick}
+    if seeds is not None:
+        kwargs["seeds"] = seeds
+    if only is not None:
+        kwargs["scenes" if name == "benchmark" else "readings"] = only
+    if step == "report":
+        for path in module.write(results, **kwargs):
+            print(path)
+        return 0
+    plan = module.plan(results, **kwargs)
+    if step == "status":
+        return status(plan, results)
+    return run_all(plan, results, jobs, name, launcher, address)
+
+
 def status(plan: list, results: Path) -> int:
     from .train import run_folder
 

@@ -16,7 +16,7 @@ from typing import Any
 from agents.config import MADDPGConfig, MPTNCEConfig
 from paper_env import make_config
 
-from .protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, WINDOW
+from .protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WINDOW
 
 __all__ = ["EXPERIMENTS", "METHODS", "ExperimentConfig", "quick"]
 
@@ -31,7 +31,8 @@ class ExperimentConfig:
     """Everything that determines one training run."""
 
     experiment: str = "prediction"
-    """Section 4.2 ``prediction`` or Section 4.3 ``tracking``."""
+    """Section 4.2 ``prediction`` or Section 4.3 ``tracking`` (or a benchmark scene:
+    ``simple_tag``, ``simple_world_comm``)."""
     method: str = "mptnce"
     """``maddpg`` (PARL's) or ``mptnce`` (Eq. 7 and Eq. 9 on top of it)."""
     seed: int = 0
@@ -60,8 +61,8 @@ class ExperimentConfig:
     """Marks a ``--quick`` smoke configuration: its numbers check the pipeline only."""
 
     def __post_init__(self) -> None:
-        if self.experiment not in EXPERIMENTS:
-            raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {self.experiment!r}")
+        if self.experiment not in SCENES:
+            raise ValueError(f"experiment must be one of {SCENES}, got {self.experiment!r}")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         _int("seed", self.seed, 0)

@@ -2,6 +2,12 @@
 this reproduction adds (seeds). Config defaults, metrics, tables and the CLI read them."""
 
 EXPERIMENTS = ("prediction", "tracking")
+"""The paper's two experiments (Sections 4.2 and 4.3)."""
+BENCHMARKS = ("simple_tag", "simple_world_comm")
+"""MPE's standard scenes, mpe2-exact: the benchmark nobody can argue about
+(``reproduce/benchmark.py``)."""
+SCENES = EXPERIMENTS + BENCHMARKS
+"""Every scene a run may train on."""
 METHODS = ("maddpg", "mptnce")
 EPISODES = 25_000
 """D5: Table 3's 'maximum training times', in episodes."""

@@ -21,6 +21,7 @@ from .paper_numbers import PAPER_DIR, paper_claims
 from .protocol import EPISODES, PAPER_SCENES
 from .run_table import wall_time_summary
 from .runlog import RunLog, atomic_write_bytes, finished_runs, read_json
+from .study_report import study_sections
 from .tables import (
     FIGURE_NAMES,
     FIGURE_RULES,
@@ -158,6 +159,7 @@ def write_results_readme(
     out += _figure_section(tables, runs, figures, claims)
     out += _count_section(tables)
     out += calibration_sections(results_dir, tables)
+    out += study_sections(results_dir)
     out += _files_section(results_dir, paper_dir)
     path = results_dir / "README.md"
     atomic_write_bytes(path, ("\n".join(out) + "\n").encode())

@@ -484,12 +484,14 @@ def method_curves(
     return {c: np.stack([m[c][:n] for m in per_run]) for c in metrics.CURVES}, window
 
 
-def curve_bands(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
+def curve_bands(
+    runs: Sequence[RunLog], rng_seed: int = 0, experiments: Sequence[str] = EXPERIMENTS
+) -> pd.DataFrame:
     """Figs. 5 and 9: per (experiment, method, curve) and window end, the mean across seeds
     and its 95% bootstrap band (one resampling of seeds serves all windows of a curve), the
     seeds, and how many of them never became stable (D22)."""
     rows = []
-    for experiment in EXPERIMENTS:
+    for experiment in experiments:
         for method in METHODS:
             data = method_curves(runs, experiment, method)
             if data is None:

@@ -57,8 +57,14 @@ def make_agent(
     return MultiAgent(obs_dims, act_dims or 5, cfg.maddpg, mptnce, seed=cfg.seed)
 
 
+CHASERS = ("detector", "adversary", "leadadversary")
+"""Agents of the team rewarded for contact: the paper's detectors, MPE's adversaries."""
+
+
 def teams_of(names: list[str]) -> list[str]:
-    return ["detection" if n.startswith("detector") else "interference" for n in names]
+    """``detection`` for the chasing team (detectors; in MPE's scenes the adversaries),
+    ``interference`` for the chased one (interference agents; MPE's good agents)."""
+    return ["detection" if n.startswith(CHASERS) else "interference" for n in names]
 
 
 def prepare(folder: Path, cfg: ExperimentConfig, create: bool = True) -> str:

@@ -1,0 +1,185 @@
+"""MADDPG against MPT-NCE on MPE's standard scenes, where no reading of the paper is in
+question: ``simple_tag`` and ``simple_world_comm``, mpe2-exact (the ``farama`` integrator
+and action sign, proven step for step in ``tests/test_env_parity_mpe2.py``), PARL's
+settings (25,000 episodes of 25 steps), both methods at their defaults, 10 seeds each.
+
+Runs live in ``<results>/benchmark/runs/<scene>/<method>/seed<k>/``. The metrics and
+verdict rules are the paper scenes': stable reward (D23) and stable training time (D22)
+of window-mean curves (D21), 95% bootstrap intervals across seeds, and the direction
+rule of ``tables.direction`` (there is no paper claim to reproduce). The two teams are
+the chasers (MPE's adversaries, in the ``detection`` column) and the chased (MPE's good
+agents, in ``interference``), as ``train.teams_of`` assigns them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import metrics, protocol, stats
+from .runlog import RunLog, atomic_write_bytes, finished_runs
+from .tables import (
+    METHOD_LABEL,
+    METHODS,
+    _csv_bytes,
+    _interval,
+    _md_table,
+    curve_bands,
+    direction,
+    seed_metrics,
+)
+
+SCENES = protocol.BENCHMARKS
+SEEDS = protocol.SEEDS
+ENV: dict[str, Any] = {"physics": {"integrator": "farama"}}
+"""mpe2-exact: mpe2's integrator, and its action sign, which follows the integrator."""
+TEAM_LABEL = {"overall": "all agents", "detection": "adversaries", "interference": "good agents"}
+MEASURES = (
+    ("stable_reward", "stable reward (D23)", metrics.pct_increase_reward, True),
+    ("stable_time", "stable time, episodes (D22)", metrics.pct_increase_time, False),
+)
+RULES = (
+    "Per scene, team and measure: each method's across-seed mean with its 95% bootstrap "
+    "interval; % = MPT-NCE relative to MADDPG (D25) with a stratified bootstrap interval; "
+    "P = probability that an MPT-NCE seed beats a MADDPG seed.",
+    "Direction: 'MPT-NCE better' / 'MPT-NCE worse' when the interval of % excludes 0 "
+    "(for time, lower is better), 'no clear difference' otherwise, 'NA' with fewer than "
+    "3 seeds per method.",
+)
+
+
+def root(results: Path) -> Path:
+    return Path(results) / "benchmark"
+
+
+def plan(
+    results: Path,
+    scenes: Sequence[str] = SCENES,
+    seeds: Sequence[int] = SEEDS,
+    is_quick: bool = False,
+) -> list[tuple]:
+    """``(config, root)`` for both methods x ``seeds`` x ``scenes``, seed-major (every
+    scene and method gets a seed before any gets two); ``is_quick``: ``--quick`` runs."""
+    from .config import ExperimentConfig, quick
+
+    bad = [s for s in scenes if s not in SCENES]
+    if bad:
+        raise ValueError(f"benchmark scenes must be among {SCENES}, got {bad}")
+    out = root(results)
+    shrink = quick if is_quick else (lambda cfg: cfg)
+    return [
+        (shrink(ExperimentConfig(experiment=scene, method=m, seed=s, env=dict(ENV))), out)
+        for s in seeds
+        for scene in scenes
+        for m in METHODS
+    ]
+
+
+def benchmark_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
+    """One row per (scene, curve, measure): per method ``n``, ``mean`` and its interval,
+    ``our_pct`` with its interval, ``prob_improvement`` and ``direction``."""
+    sm = seed_metrics(runs)
+    rows = []
+    for scene in SCENES:
+        for curve in metrics.CURVES:
+            for col, _, pct, higher in MEASURES:
+                row: dict[str, Any] = {"scene": scene, "curve": curve, "measure": col}
+                xs = {}
+                for method in METHODS:
+                    sel = (sm["experiment"] == scene) & (sm["method"] == method)
+                    x = sm.loc[sel & (sm["curve"] == curve), col].to_numpy(np.float64)
+                    xs[method] = x
+                    s = stats.summarize(x, stats.rng_for(rng_seed, "bench", scene, curve, col,
+                                                         method))  # fmt: skip
+                    for key in ("n", "mean", "mean_lo", "mean_hi"):
+                        row[f"{method}_{key}"] = s[key]
+                new, old = xs["mptnce"], xs["maddpg"]
+                row["our_pct"] = pct(row["mptnce_mean"], row["maddpg_mean"])
+                row["our_pct_lo"], row["our_pct_hi"] = stats.stratified_bootstrap_compare(
+                    new, old, stats.mean, pct,
+                    rng=stats.rng_for(rng_seed, "bench", scene, curve, col, "pct"),
+                )  # fmt: skip
+                row["prob_improvement"] = stats.probability_of_improvement(new, old, higher)
+                row["direction"] = direction(row["our_pct_lo"], row["our_pct_hi"], new.size,
+                                             old.size)  # fmt: skip
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def table_markdown(df: pd.DataFrame, is_quick: bool = False) -> str:
+    header = ["scene", "team", "measure"]
+    header += [f"{METHOD_LABEL[m]} (n)" for m in METHODS]
+    header += ["MPT-NCE vs MADDPG, %", "P(MPT-NCE better)", "direction"]
+    label = {col: text for col, text, _, _ in MEASURES}
+    rows = []
+    for _, r in df.iterrows():
+        digits = 2 if r["measure"] == "stable_reward" else 0
+        cells = [r["scene"], TEAM_LABEL[r["curve"]], label[r["measure"]]]
+        for m in METHODS:
+            n = int(r[f"{m}_n"])
+            cells.append(
+                f"{_interval(r[f'{m}_mean'], r[f'{m}_mean_lo'], r[f'{m}_mean_hi'], digits)} ({n})"
+            )
+        cells.append(_interval(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
+        cells.append("NA" if not np.isfinite(r["prob_improvement"]) else
+                     f"{r['prob_improvement']:.2f}")  # fmt: skip
+        cells.append(f"**{r['direction']}**")
+        rows.append(cells)
+    smoke = ["> **SMOKE RUN (`--quick`): a check of the pipeline, not a result.**", ""]
+    return "\n".join(["# Benchmark: MADDPG vs MPT-NCE on MPE's standard scenes", "",
+                      *(smoke if is_quick else []), *[f"- {x}" for x in RULES], "",
+                      _md_table(header, rows)]) + "\n"  # fmt: skip
+
+
+def figure(bands: pd.DataFrame, out_dir: Path) -> list[Path]:
+    """One row of panels per scene (all agents, adversaries, good agents): both methods'
+    window-mean reward curves, mean across seeds with its 95% bootstrap band."""
+    import seaborn as sns
+    from matplotlib.figure import Figure
+
+    from .figures import COLORS, _save
+
+    scenes = [s for s in SCENES if (bands["experiment"] == s).any()]
+    if not scenes:
+        return []
+    sns.set_theme(style="whitegrid", context="paper")
+    fig = Figure(figsize=(11, 3.2 * len(scenes)), layout="constrained")
+    axes = fig.subplots(len(scenes), len(metrics.CURVES), squeeze=False)
+    for i, scene in enumerate(scenes):
+        for j, curve in enumerate(metrics.CURVES):
+            ax = axes[i][j]
+            for m in METHODS:
+                b = bands[(bands["experiment"] == scene) & (bands["method"] == m)
+                          & (bands["curve"] == curve)]  # fmt: skip
+                if b.empty:
+                    continue
+                n = int(b["seeds"].iloc[0])
+                ax.plot(b["episode"], b["mean"], color=COLORS[m], label=f"{METHOD_LABEL[m]} ({n})")
+                ax.fill_between(b["episode"], b["lo"], b["hi"], color=COLORS[m], alpha=0.25)
+            ax.set_title(f"{scene}: {TEAM_LABEL[curve]}")
+            ax.set_xlabel("episode")
+            if j == 0:
+                ax.set_ylabel("reward per episode (window mean)")
+            ax.legend(fontsize=7)
+    return _save(fig, out_dir, "fig_benchmark")
+
+
+def write(results: Path, is_quick: bool = False, **_plan_args) -> list[Path]:
+    """``benchmark/{table.csv, table.md, curve_bands.csv, fig_benchmark.png/.pdf}`` from
+    every finished benchmark run (the scene and seed arguments of the plan are not
+    needed: the folder holds only benchmark runs)."""
+    out = root(results)
+    runs_dir = out / "runs"
+    runs = finished_runs(runs_dir) if runs_dir.exists() else []
+    df = benchmark_table(runs)
+    bands = curve_bands(runs, experiments=SCENES)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "table.csv", out / "table.md", out / "curve_bands.csv"]
+    atomic_write_bytes(paths[0], _csv_bytes(df))
+    atomic_write_bytes(paths[1], table_markdown(df, is_quick).encode())
+    atomic_write_bytes(paths[2], _csv_bytes(bands))
+    return paths + figure(bands, out)

@@ -1,0 +1,44 @@
+"""The studies' sections of ``results/README.md``: the robustness table (every claim under
+each reading of MPT-NCE) and the standard benchmark. Each embeds the table its study's
+``report`` step wrote (``reproduce/robustness.py``, ``reproduce/benchmark.py``); absent
+(no section) where the results folder holds no such table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def _body(path: Path) -> list[str]:
+    """The table file without its title line."""
+    lines = path.read_text().splitlines()
+    return lines[1:] if lines and lines[0].startswith("# ") else lines
+
+
+def study_sections(results_dir: Path) -> list[str]:
+    results_dir = Path(results_dir)
+    out: list[str] = []
+    rob = results_dir / "robustness" / "table.md"
+    if rob.exists():
+        out += [
+            "",
+            "## Robustness: every claim under MPT-NCE's readings",
+            "",
+            "Is a verdict a property of one reading? MPT-NCE under the readings the paper "
+            'allows (D9 with D15, D10, D11, a Table 3 variant; REPRODUCIBILITY.md, "The '
+            'readings grid"), each against the same MADDPG runs, on the calibrated scenes. '
+            "From [robustness/table.md](robustness/table.md) (`reproduce robustness report`).",
+            *_body(rob),
+        ]
+    bench = results_dir / "benchmark" / "table.md"
+    if bench.exists():
+        out += [
+            "",
+            "## Standard benchmark: MPE's simple_tag and simple_world_comm",
+            "",
+            "No reading of the paper is in question here: mpe2-exact scenes, PARL's "
+            "settings, both methods at their defaults. From "
+            "[benchmark/table.md](benchmark/table.md) (`reproduce benchmark report`); "
+            "curves: [benchmark/fig_benchmark.png](benchmark/fig_benchmark.png).",
+            *_body(bench),
+        ]
+    return out

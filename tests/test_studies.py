@@ -1,0 +1,107 @@
+"""The two studies of issue "is MPT-NCE's advantage anywhere?": the standard benchmark
+(``reproduce/benchmark.py``) and the readings grid (``reproduce/robustness.py``): their
+plans, and their tables filled end to end by ``--quick`` runs."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from reproduce import benchmark, robustness
+from reproduce import calibration as cal
+from reproduce.cli import main
+from reproduce.train import teams_of
+
+ENV = {"half_extent": 0.5, "arena_scaling": "layout", "collision_bonus": 5.0}
+
+
+def _select(results, provisional=False):
+    (results / "calibration").mkdir(parents=True, exist_ok=True)
+    chosen = {e: {"env": ENV, "provisional": provisional} for e in cal.EXPERIMENTS}
+    (results / "calibration" / "selection.json").write_text(json.dumps(chosen))
+
+
+def test_benchmark_plan_is_mpe2_exact_with_both_methods_and_ten_seeds(tmp_path):
+    plan = benchmark.plan(tmp_path)
+    assert len(plan) == 2 * 2 * 10
+    assert {(c.experiment, c.method) for c, _ in plan[:4]} == {
+        (s, m) for s in benchmark.SCENES for m in ("maddpg", "mptnce")
+    }
+    for cfg, root in plan:
+        physics = cfg.scene_config().physics
+        assert physics.integrator == "farama" and physics.sign == "farama"  # as mpe2
+        assert root == tmp_path / "benchmark" and cfg.episodes == 25_000
+    with pytest.raises(ValueError, match="benchmark scenes must be among"):
+        benchmark.plan(tmp_path, scenes=["prediction"])
+
+
+def test_mpe_adversaries_are_the_chasing_team():
+    names = ["leadadversary_0", "adversary_0", "agent_0", "detector_1", "interferer_0"]
+    assert teams_of(names) == ["detection", "detection", "interference", "detection",
+                               "interference"]  # fmt: skip
+
+
+def test_robustness_plan_shares_the_calibrated_runs_and_isolates_the_rest(tmp_path):
+    with pytest.raises(ValueError, match="calibrate table"):
+        robustness.plan(tmp_path)
+    _select(tmp_path, provisional=True)
+    with pytest.raises(ValueError, match="no final calibrated reading for prediction"):
+        robustness.plan(tmp_path)
+    _select(tmp_path)
+    calibrated = {c.hash(): r for c, r in cal.protocol_plan(tmp_path)}
+    plan = robustness.plan(tmp_path)
+    # default: 2 experiments x 2 methods x 5 seeds, all the calibrated protocol's runs;
+    # three MPT-NCE-only readings x 10; literal-terminal: both methods x 10 (D15)
+    assert len(plan) == 20 + 3 * 10 + 20
+    shared = [(c, r) for c, r in plan if c.hash() in calibrated]
+    assert len(shared) == 20 and all(calibrated[c.hash()] == r for c, r in shared)
+    own = [(c, r) for c, r in plan if c.hash() not in calibrated]
+    assert {r.name for _, r in own} == set(robustness.NAMES) - {"default"}
+    for c, r in own:
+        assert c.scene_config().half_extent == 0.5  # the calibrated scene
+        assert (c.method == "maddpg") == (r.name == "literal-terminal" and c.method == "maddpg")
+        if r.name == "literal-terminal":
+            assert c.maddpg.truncation_as_done and (
+                c.method == "maddpg" or c.mptnce.target_form == "literal"
+            )
+    strong = [c for c, r in own if r.name == "table3-strong"][0].mptnce
+    assert (strong.alpha, strong.delta, strong.beta, strong.phi) == (0.6, 0.4, 0.6, 0.4)
+
+
+@pytest.mark.slow
+def test_quick_studies_fill_every_cell(tmp_path):
+    _select(tmp_path)
+    args = ["--quick", "--seeds", "0-2", "--results", str(tmp_path)]
+    assert main(["robustness", "train", "--jobs", "2", *args]) == 0
+    assert main(["robustness", "report", *args]) == 0
+    df = pd.read_csv(tmp_path / "robustness" / "table.csv")
+    assert set(df["reading"]) == set(robustness.NAMES)
+    assert len(df) == len(robustness.NAMES) * (1 + 12)  # prediction rate + 12 table rows
+    assert not df["verdict"].isin(["missing"]).any()
+    assert (df["mptnce_seeds"] == 3).all() and (df["maddpg_seeds"] == 3).all()
+    md = (tmp_path / "robustness" / "table.md").read_text()
+    assert "SMOKE RUN" in md and "| table5 tracking detection |" in md
+
+    assert main(["benchmark", "train", "--jobs", "2", *args]) == 0
+    assert main(["benchmark", "report", *args]) == 0
+    bench = pd.read_csv(tmp_path / "benchmark" / "table.csv")
+    assert len(bench) == 2 * 3 * 2  # scenes x curves x measures
+    assert (bench["maddpg_n"] == 3).all() and (bench["mptnce_n"] == 3).all()
+    assert bench["direction"].isin(["MPT-NCE better", "MPT-NCE worse",
+                                    "no clear difference"]).all()  # fmt: skip
+    assert (tmp_path / "benchmark" / "fig_benchmark.png").stat().st_size > 0
+    returns = tmp_path / "benchmark" / "runs" / "simple_world_comm" / "maddpg" / "seed0"
+    assert json.loads((returns / "config.json").read_text())["env"]["physics"]["integrator"] == (
+        "farama"
+    )
+
+
+def test_study_cli_names_bad_subsets():
+    with pytest.raises(SystemExit, match=r"--only must be a comma-separated subset of "
+                       r"\('simple_tag', 'simple_world_comm'\)"):  # fmt: skip
+        main(["benchmark", "status", "--only", "simple_spread"])
+    with pytest.raises(SystemExit, match=r"--only must be a comma-separated subset of "
+                       r"\('default', 'own-masked'"):  # fmt: skip
+        main(["robustness", "status", "--only", "masked"])
