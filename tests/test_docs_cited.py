@@ -4,7 +4,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SKIP = {".venv", ".git", "out", "__pycache__", ".pytest_cache", ".ruff_cache"}
+SKIP = {".venv", ".parl-venv", ".git", "out", "__pycache__", ".pytest_cache", ".ruff_cache"}
 
 
 def _sources():
