@@ -297,7 +297,7 @@ class SceneConfig(_FromDict):
         _plain_ints(self)
 
     # Fields added after runs were committed: a run whose config leaves them at these
-    # defaults keeps the config hash it had before they existed (reproduce/config.py).
+    # defaults keeps the config hash it had before they existed (reproduce/run/config.py).
     added_defaults: ClassVar[dict[str, Any]] = {
         "arena_scaling": "walls_only",
         "target_boundary_penalty": "open_only",

@@ -247,12 +247,12 @@ def _dispatch(args) -> int:
             print(path)
         return 0
     if args.command == "config":
-        from .describe import describe_run
+        from .run.describe import describe_run
 
         print(describe_run(args.experiment))
         return 0
     if args.command == "regenerate-mid":
-        from .mid_policy import regenerate_all
+        from .run.mid_policy import regenerate_all
 
         folders = sorted(
             p.parent for p in args.results.glob(f"runs/*/*/seed{args.seed}/manifest.json")
@@ -264,7 +264,7 @@ def _dispatch(args) -> int:
         return commands.calibrate(args.step, args.results, args.jobs, args.launcher,
                                   args.address)  # fmt: skip
     if args.command in ("benchmark", "robustness"):
-        from . import robustness
+        from .run import robustness
 
         allowed = BENCHMARKS if args.command == "benchmark" else robustness.NAMES
         only = None if args.only is None else _choices(args.only, allowed, "--only")

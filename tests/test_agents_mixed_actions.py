@@ -12,7 +12,7 @@ import torch
 
 from agents import AgentLayout, MADDPGConfig, MPTNCEConfig, MultiAgent
 from paper_env import VectorEnv
-from reproduce.loop import env_actions, run_episode
+from reproduce.run.loop import env_actions, run_episode
 from tests.reference.maddpg_per_agent import Actor
 
 SMALL = MADDPGConfig(hidden=16, batch_size=8, buffer_size=64, learn_start=20, learn_every=5)

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from paper_env import make_config
-from reproduce import calibration as cal
-from reproduce.envelope import envelope, hull_distance
-from reproduce.metrics import team_curves
-from reproduce.runlog import RunLog
+from reproduce.analysis.metrics import team_curves
+from reproduce.run import calibration as cal
+from reproduce.run.envelope import envelope, hull_distance
+from reproduce.run.runlog import RunLog
 
 
 def test_loss_is_zero_at_the_papers_point_and_scaled_by_its_size():
@@ -63,7 +63,7 @@ def test_scripted_chase_and_flee_move_the_team_returns_the_right_way():
 
 def test_flee_moves_a_target_away_from_the_detectors():
     from paper_env import VectorEnv
-    from reproduce.envelope import scripted_actions
+    from reproduce.run.envelope import scripted_actions
 
     env = VectorEnv("tracking", n_worlds=64, config={"arena": "open"}, seed=5)
     env.reset()

@@ -12,8 +12,8 @@ import torch
 
 from reproduce import commands
 from reproduce.cli import build_parser, main, main_all
-from reproduce.config import ExperimentConfig, quick
-from reproduce.train import train
+from reproduce.run.config import ExperimentConfig, quick
+from reproduce.run.train import train
 
 TRAIN = ["train", "--experiment", "prediction", "--method", "maddpg", "--quick"]
 

@@ -7,7 +7,7 @@ import pytest
 
 from paper_env import VectorEnv, make_config
 from paper_env.scenarios.base import boundary_penalty
-from reproduce.config import ExperimentConfig
+from reproduce.run.config import ExperimentConfig
 
 
 def _rollout(scenario, config, steps=25, seed=3):

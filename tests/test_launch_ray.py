@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 
 from reproduce.cli import main
-from reproduce.config import ExperimentConfig, quick
-from reproduce.runlog import RunBusy, run_lock
-from reproduce.train import run_folder, train
+from reproduce.run.config import ExperimentConfig, quick
+from reproduce.run.runlog import RunBusy, run_lock
+from reproduce.run.train import run_folder, train
 
 ray = pytest.importorskip("ray")
 

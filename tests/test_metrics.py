@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.stats import binomtest
 
-from reproduce import metrics
-from reproduce.metrics import (
+from reproduce.analysis import metrics
+from reproduce.analysis.metrics import (
     PAPER_ROUNDING,
     clopper_pearson,
     paper_rounding,
@@ -23,7 +23,7 @@ from reproduce.metrics import (
     window_means,
 )
 from reproduce.paper_numbers import paper_claims, paper_table
-from reproduce.runlog import RunLog
+from reproduce.run.runlog import RunLog
 
 
 # ------------------------------------------------------------------------ D21
@@ -206,7 +206,7 @@ def test_prediction_rate_reads_every_definition_and_both_scene_counts():
 
 
 def test_prediction_rate_reads_the_layout_of_reproduce_evaluate():
-    # eval.json = {"final": evaluate(...), "periodic": [...]} (reproduce/train.py)
+    # eval.json = {"final": evaluate(...), "periodic": [...]} (reproduce/run/train.py)
     final = {
         "scenes": 1000,
         "seed": 10_000_019,

@@ -16,8 +16,8 @@ import pytest
 
 from reproduce.cli import main, main_all
 from reproduce.commands import resolve
-from reproduce.config import ExperimentConfig, quick
-from reproduce.train import RunConflict, run_folder, train
+from reproduce.run.config import ExperimentConfig, quick
+from reproduce.run.train import RunConflict, run_folder, train
 
 pytestmark = pytest.mark.slow
 
@@ -75,7 +75,7 @@ def test_mid_training_policy_is_not_the_final_one(quick_results):
 
 
 def test_learn_log_has_per_team_columns(quick_results):
-    from reproduce.runlog import load_learn
+    from reproduce.run.runlog import load_learn
 
     for m in (quick_results / "runs").glob("*/*/seed*/manifest.json"):
         log = load_learn(m.parent)
@@ -255,7 +255,7 @@ def test_several_worlds_keep_the_episode_count_and_learn_cadence(tmp_path):
 def test_keep_heap_is_accepted_by_glibc():
     # each of the three mallopt calls must return 1 (accepted); run in a child process so
     # the test runner's own allocator is left as it is
-    code = "from reproduce.memory import keep_heap; print(keep_heap())"
+    code = "from reproduce.run.memory import keep_heap; print(keep_heap())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "True"
 
@@ -269,7 +269,7 @@ def test_bench_runs_beside_the_reference(capsys):
 
 
 def test_regenerated_mid_policy_is_the_half_way_one(tmp_path):
-    from reproduce.mid_policy import regenerate
+    from reproduce.run.mid_policy import regenerate
 
     cfg = _cfg(seed=4)
     folder = train(cfg, tmp_path / "a", progress=False)

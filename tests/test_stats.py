@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reproduce import stats
-from reproduce.metrics import pct_increase_reward
+from reproduce.analysis import stats
+from reproduce.analysis.metrics import pct_increase_reward
 
 
 def test_iqm_is_the_mean_of_the_middle_half():

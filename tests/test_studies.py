@@ -1,5 +1,5 @@
 """The two studies of issue "is MPT-NCE's advantage anywhere?": the standard benchmark
-(``reproduce/benchmark.py``) and the readings grid (``reproduce/robustness.py``): their
+(``reproduce/run/benchmark.py``) and the readings grid (``reproduce/run/robustness.py``): their
 plans, and their tables filled end to end by ``--quick`` runs."""
 
 from __future__ import annotations
@@ -9,10 +9,10 @@ import json
 import pandas as pd
 import pytest
 
-from reproduce import benchmark, robustness
-from reproduce import calibration as cal
 from reproduce.cli import main
-from reproduce.train import teams_of
+from reproduce.run import benchmark, robustness
+from reproduce.run import calibration as cal
+from reproduce.run.train import teams_of
 
 ENV = {"half_extent": 0.5, "arena_scaling": "layout", "collision_bonus": 5.0}
 

@@ -12,10 +12,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reproduce import metrics, tables
+from reproduce.analysis import metrics, tables
+from reproduce.analysis.report import make_all
 from reproduce.paper_numbers import PAPER_DIR
-from reproduce.report import make_all
-from reproduce.runlog import RunLog, atomic_write_json, save_returns
+from reproduce.run.runlog import RunLog, atomic_write_json, save_returns
 
 WINDOW, EPISODES, SEEDS = 100, 5000, 10
 N_AGENTS = {"prediction": (4, 4), "tracking": (4, 3)}  # (detectors, interference agents)
@@ -77,7 +77,7 @@ def synthetic_run(experiment: str, method: str, seed: int, design: dict) -> RunL
     base = 950 if good else 700
     evaluation = {}
     if experiment == "prediction":
-        # the layout of reproduce/train.py: {"final": evaluate(...), "periodic": [...]}
+        # the layout of reproduce/run/train.py: {"final": evaluate(...), "periodic": [...]}
         k = {"random_detector_in_box": base + seed % 5, "all_in_box": base - 150}
         k100 = {"random_detector_in_box": 90 + seed % 5 if good else 70}
         evaluation = {
@@ -266,7 +266,7 @@ def test_figures_are_written_non_empty_and_linked(better):
 
 
 def test_cli_entry_points_write_the_same_tables_and_link_only_drawn_figures(better, tmp_path):
-    from reproduce.report import make_figures, make_readme, make_tables
+    from reproduce.analysis.report import make_figures, make_readme, make_tables
 
     tmp, _, _ = better
     results = tmp_path / "results"
@@ -361,7 +361,7 @@ def test_direction_rules(lo, hi, n, want):
     ],
 )
 def test_figure_verdict_rules(verdicts, never, curves, seeds, want):
-    from reproduce.tables import figure_verdict
+    from reproduce.analysis.tables import figure_verdict
 
     assert figure_verdict(verdicts, never, curves, seeds) == want
 

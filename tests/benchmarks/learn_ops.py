@@ -5,7 +5,7 @@ Run: ``cd /work/main && .venv/bin/python -m tests.benchmarks.learn_ops [--method
 [--rounds 5]``
 
 Prediction scene shapes and replay fill of ``tests.benchmarks.agents``, one thread, freed
-memory kept in the heap as in training (``reproduce/memory.py``; without it the per-op
+memory kept in the heap as in training (``reproduce/run/memory.py``; without it the per-op
 timer's own allocations make fresh outputs page-fault and inflate element-wise ops).
 Each op is timed around its dispatch, so the sum runs a few ms above an untimed round,
 which is printed first. Prints, does not assert.
@@ -22,7 +22,7 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
 from agents import MADDPGConfig, MPTNCEConfig, MultiAgent
-from reproduce.memory import keep_heap
+from reproduce.run.memory import keep_heap
 from tests.benchmarks.agents import ACT_DIM, FILL, OBS_DIMS, fill, timed
 from tests.reference.maddpg_per_agent import PerAgentReplay
 

@@ -1,11 +1,11 @@
-"""Where a training run's time goes: the prediction loop of ``reproduce/train.py``, phase
+"""Where a training run's time goes: the prediction loop of ``reproduce/run/train.py``, phase
 by phase, one thread.
 
 Run: ``cd /work/main && .venv/bin/python -m tests.benchmarks.loop [--episodes 1400]
 [--no-keep-heap]``
 
 Prints µs per env step for acting, the env step and storing, ms per learn round, and
-minor page faults per learn round (``reproduce/memory.py`` removes them; compare with
+minor page faults per learn round (``reproduce/run/memory.py`` removes them; compare with
 ``--no-keep-heap``). Learning starts after 1,024 episodes (25,600 transitions), so the
 default 1,400 episodes give about 90 rounds. Prints, does not assert: absolute times on a
 shared 2-core machine drift by ±30 %.
@@ -21,10 +21,10 @@ import numpy as np
 import torch
 
 from paper_env import VectorEnv
-from reproduce.config import ExperimentConfig
-from reproduce.loop import run_episode
-from reproduce.memory import keep_heap
-from reproduce.train import make_agent
+from reproduce.run.config import ExperimentConfig
+from reproduce.run.loop import run_episode
+from reproduce.run.memory import keep_heap
+from reproduce.run.train import make_agent
 
 
 def faults() -> int:
@@ -48,7 +48,7 @@ def main() -> None:
     pc = time.perf_counter
     last = {"t": 0.0, "faults": 0}
 
-    def clock(phase: str) -> None:  # reproduce/loop.py calls it after each phase of a step
+    def clock(phase: str) -> None:  # reproduce/run/loop.py calls it after each phase of a step
         now = pc()
         if phase in phases:
             phases[phase].append(now - last["t"])

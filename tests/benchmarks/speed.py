@@ -2,7 +2,7 @@
 
 Run: ``python -m tests.benchmarks.speed [--quick]``.
 
-Ours is the real training loop (``reproduce/loop.py``'s act, step, store, learn) on the
+Ours is the real training loop (``reproduce/run/loop.py``'s act, step, store, learn) on the
 prediction scene, timed once with learning off (the first 1,028 episodes of a run) and
 once with a warm replay (every later episode). The reference is the straightforward
 stack, timed piece by piece in the same process: mpe2's ``simple_world_comm`` step with
@@ -23,8 +23,8 @@ import torch
 
 from agents import MADDPGConfig, MPTNCEConfig, MultiAgent
 from paper_env import VectorEnv
-from reproduce.loop import run_episode
 from reproduce.protocol import EPISODES
+from reproduce.run.loop import run_episode
 
 EPISODE = 25
 PAPER_EPISODES = EPISODES

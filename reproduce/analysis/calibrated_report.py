@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import calibration as cal
-from .runlog import finished_runs
+from ..run import calibration as cal
+from ..run.runlog import finished_runs
 from .tables import compute_tables
 
 ROWS = (

@@ -1,5 +1,5 @@
 """The paper's Table 2, one episode of every world: act, step, store, learn. The one loop
-that training (``reproduce/train.py``) and the speed benchmarks (``tests/benchmarks/``)
+that training (``reproduce/run/train.py``) and the speed benchmarks (``tests/benchmarks/``)
 run, so what is timed is what trains."""
 
 from __future__ import annotations

@@ -17,12 +17,12 @@ import numpy as np
 
 from paper_env import VectorEnv
 
+from ..protocol import PAPER_SCENES
 from .loop import env_actions
-from .protocol import PAPER_SCENES
 
 Policy = Callable[[list[np.ndarray]], np.ndarray]
 """Maps one ``[W, obs_dim_i]`` array per agent to actions ``[W, A, act_dim]`` (padded
-where action sizes differ, ``reproduce/loop.py``)."""
+where action sizes differ, ``reproduce/run/loop.py``)."""
 
 EVAL_SEED_OFFSET = 10_000_019  # evaluation scenes never coincide with training episodes
 

@@ -1,15 +1,6 @@
-"""MADDPG against MPT-NCE on MPE's standard scenes, where no reading of the paper is in
-question: ``simple_tag`` and ``simple_world_comm``, mpe2-exact (the ``farama`` integrator
-and action sign, proven step for step in ``tests/test_env_parity_mpe2.py``), PARL's
-settings (25,000 episodes of 25 steps), both methods at their defaults, 10 seeds each.
-
-Runs live in ``<results>/benchmark/runs/<scene>/<method>/seed<k>/``. The metrics and
-verdict rules are the paper scenes': stable reward (D23) and stable training time (D22)
-of window-mean curves (D21), 95% bootstrap intervals across seeds, and the direction
-rule of ``tables.direction`` (there is no paper claim to reproduce). The two teams are
-the chasers (MPE's adversaries, in the ``detection`` column) and the chased (MPE's good
-agents, in ``interference``), as ``train.teams_of`` assigns them.
-"""
+"""The benchmark's table and figure (``reproduce/run/benchmark.py`` has the plan): per
+scene, team and measure, both methods' means with intervals, MPT-NCE vs MADDPG as a %
+with its interval, P(better) and the direction rule of ``tables.direction``."""
 
 from __future__ import annotations
 
@@ -20,8 +11,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import metrics, protocol, stats
-from .runlog import RunLog, atomic_write_bytes, finished_runs
+from ..run.benchmark import SCENES, root
+from ..run.runlog import RunLog, atomic_write_bytes, finished_runs
+from . import metrics, stats
 from .tables import (
     METHOD_LABEL,
     METHODS,
@@ -33,10 +25,6 @@ from .tables import (
     seed_metrics,
 )
 
-SCENES = protocol.BENCHMARKS
-SEEDS = protocol.SEEDS
-ENV: dict[str, Any] = {"physics": {"integrator": "farama"}}
-"""mpe2-exact: mpe2's integrator, and its action sign, which follows the integrator."""
 TEAM_LABEL = {"overall": "all agents", "detection": "adversaries", "interference": "good agents"}
 MEASURES = (
     ("stable_reward", "stable reward (D23)", metrics.pct_increase_reward, True),
@@ -50,33 +38,6 @@ RULES = (
     "(for time, lower is better), 'no clear difference' otherwise, 'NA' with fewer than "
     "3 seeds per method.",
 )
-
-
-def root(results: Path) -> Path:
-    return Path(results) / "benchmark"
-
-
-def plan(
-    results: Path,
-    scenes: Sequence[str] = SCENES,
-    seeds: Sequence[int] = SEEDS,
-    is_quick: bool = False,
-) -> list[tuple]:
-    """``(config, root)`` for both methods x ``seeds`` x ``scenes``, seed-major (every
-    scene and method gets a seed before any gets two); ``is_quick``: ``--quick`` runs."""
-    from .config import ExperimentConfig, quick
-
-    bad = [s for s in scenes if s not in SCENES]
-    if bad:
-        raise ValueError(f"benchmark scenes must be among {SCENES}, got {bad}")
-    out = root(results)
-    shrink = quick if is_quick else (lambda cfg: cfg)
-    return [
-        (shrink(ExperimentConfig(experiment=scene, method=m, seed=s, env=dict(ENV))), out)
-        for s in seeds
-        for scene in scenes
-        for m in METHODS
-    ]
 
 
 def benchmark_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:

@@ -1,6 +1,6 @@
 """The studies' sections of ``results/README.md``: the robustness table (every claim under
 each reading of MPT-NCE) and the standard benchmark. Each embeds the table its study's
-``report`` step wrote (``reproduce/robustness.py``, ``reproduce/benchmark.py``); absent
+``report`` step wrote (``reproduce/run/robustness.py``, ``reproduce/run/benchmark.py``); absent
 (no section) where the results folder holds no such table."""
 
 from __future__ import annotations

@@ -21,9 +21,9 @@ from paper_env import VectorEnv
 from paper_env.render import render_frame
 from paper_env.scenarios.paper import BLACK, BLUE, GRAY, PURPLE, RED
 
-from .config import ExperimentConfig
-from .runlog import finished_runs, read_json
-from .train import load_policy
+from ..run.config import ExperimentConfig
+from ..run.runlog import finished_runs, read_json
+from ..run.train import load_policy
 
 SCENE_SEED = 2022
 

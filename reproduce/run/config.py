@@ -16,7 +16,7 @@ from typing import Any
 from agents.config import MADDPGConfig, MPTNCEConfig
 from paper_env import make_config
 
-from .protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WINDOW
+from ..protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WINDOW
 
 __all__ = ["EXPERIMENTS", "METHODS", "ExperimentConfig", "quick"]
 

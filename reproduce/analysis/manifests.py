@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from .runlog import RunLog, read_json
+from ..run.runlog import RunLog, read_json
 
 COLUMNS = [
     "experiment",

@@ -20,7 +20,7 @@ reported, not retried)."""
 
 
 def _train_task(cfg, root: str) -> Exception | None:
-    from .commands import _call, train_one
+    from .launch import _call, train_one
 
     return _call(train_one, cfg, Path(root), False)
 

@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import beta
 
-from .protocol import PAPER_SCENES, WINDOW
-from .runlog import TEAMS, RunLog
+from ..protocol import PAPER_SCENES, WINDOW
+from ..run.runlog import TEAMS, RunLog
 
 CURVES = ("overall", "detection", "interference")
 """Figure 5/9 panels (a), (b), (c) and the ``Curves`` column of Tables 4 and 5."""
@@ -251,7 +251,7 @@ def prediction_blocks(evaluation: Any) -> list[dict[str, Any]]:
     definition to a count, or to a list of 0/1 per scene), e.g. ``{"scenes": 1000,
     "successes": {"random_detector_in_box": 917, "all_in_box": 702, "any_detection": 990}}``
     (D24); the paper-sized ``{"scenes": 100, ...}`` block is found the same way, also
-    nested in another block (``reproduce.evaluate`` puts it under ``paper_sized``). If the
+    nested in another block (``reproduce.run.evaluate`` puts it under ``paper_sized``). If the
     dict has a ``final`` key, only that part is searched (periodic evaluations during
     training are not the trained policy's prediction rate).
     """

@@ -1,6 +1,6 @@
 """One training run, read like the paper's Table 2: act, store, learn, repeat for N episodes.
 
-A run lives in ``<results>/runs/<experiment>/<method>/seed<k>/`` (``reproduce/runlog.py``).
+A run lives in ``<results>/runs/<experiment>/<method>/seed<k>/`` (``reproduce/run/runlog.py``).
 It checkpoints every ``checkpoint_every`` episodes (``resume.pt``: learner, replay, RNG
 states, returns so far) and resumes from there after a crash or an interrupt, bit for
 bit. A finished run is skipped when asked again with the same config, and refused (never
@@ -325,7 +325,7 @@ def code_identity() -> tuple[str, bool | None]:
     the pipeline writes, not code: regenerated tables do not make it dirty. Where the
     checkout is not at hand, ``REPRODUCE_COMMIT`` / ``REPRODUCE_DIRTY`` say: the Docker
     image (the commit baked in at build) and Ray workers (the driver's,
-    reproduce/launch_ray.py); dirty is None when the builder did not say."""
+    reproduce/run/launch_ray.py); dirty is None when the builder did not say."""
     if os.environ.get("REPRODUCE_COMMIT"):
         dirty = {"true": True, "false": False}.get(os.environ.get("REPRODUCE_DIRTY", ""))
         return os.environ["REPRODUCE_COMMIT"], dirty

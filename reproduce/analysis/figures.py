@@ -23,9 +23,9 @@ import seaborn as sns
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ..paper_numbers import PAPER_DIR, paper_table
+from ..run.runlog import RunLog
 from . import metrics
-from .paper_numbers import PAPER_DIR, paper_table
-from .runlog import RunLog
 from .tables import FIGURE_NAMES, METHOD_LABEL, METHODS, compute_tables, method_curves
 
 PAPER_FIGURE = {"prediction": (5, 6), "tracking": (9, 10)}

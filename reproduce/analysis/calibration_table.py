@@ -8,18 +8,17 @@ which ``reproduce calibrate protocol`` trains) and ``fig_calibration.{png,pdf}``
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from . import calibration as cal
+from ..paper_numbers import paper_table
+from ..protocol import EPISODES
+from ..run import calibration as cal
+from ..run.runlog import atomic_write_bytes, atomic_write_json, finished_runs
 from . import metrics, stats
-from .paper_numbers import paper_table
-from .protocol import EPISODES
-from .runlog import atomic_write_bytes, atomic_write_json, finished_runs
 
 HELD_OUT_EPISODES = 5000
 """Table 5 check: stable times within +-5,000 episodes of the paper's MADDPG."""
@@ -246,10 +245,3 @@ def write_calibration(results: Path) -> list[Path]:
     sel = out / "selection.json"
     atomic_write_json(sel, selection(df))
     return [csv, md, sel, *calibration_figure(df, out)]
-
-
-def read_selection(results: Path) -> dict:
-    path = Path(results) / "calibration" / "selection.json"
-    if not path.exists():
-        raise ValueError(f"{path} is missing: run `reproduce calibrate table` first")
-    return json.loads(path.read_text())

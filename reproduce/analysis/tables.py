@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..paper_numbers import PAPER_DIR, PaperRow, paper_table
+from ..protocol import EXPERIMENTS, FINAL_SCENES, PAPER_SCENES
+from ..run.runlog import RunLog, atomic_write_bytes
 from . import metrics, stats
-from .paper_numbers import PAPER_DIR, PaperRow, paper_table
-from .protocol import EXPERIMENTS, FINAL_SCENES, PAPER_SCENES
-from .run_table import run_table
-from .runlog import RunLog, atomic_write_bytes
+from .manifests import run_table
 
 METHODS = ("maddpg", "mptnce")
 METHOD_LABEL = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}
@@ -282,7 +282,7 @@ FIGURE_NAMES = {
     ("tracking", "curves"): "fig9_tracking_curves",
     ("tracking", "bars"): "fig10_tracking_bars",
 }
-"""File stems of Figs. 5, 6, 9 and 10 (``reproduce/figures.py`` draws them)."""
+"""File stems of Figs. 5, 6, 9 and 10 (``reproduce/analysis/figures.py`` draws them)."""
 FIGURE_CLAIMS = (
     # claim id, figure file stem, experiment, curves whose Table 4/5 rows it rests on
     ("fig5_curves", FIGURE_NAMES[("prediction", "curves")], "prediction", metrics.CURVES),

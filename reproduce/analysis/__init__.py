@@ -1,0 +1,2 @@
+"""Analysing finished runs: metrics, statistics, tables, figures, verdicts and the README
+(nothing here trains; ``reproduce/run`` writes what these read)."""

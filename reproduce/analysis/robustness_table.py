@@ -1,0 +1,125 @@
+"""The robustness table (``reproduce/run/robustness.py`` has the readings and the plan):
+one row per claim, one column per reading, cells the verdict and the % with its CI."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from ..run.robustness import BY_NAME, EXPERIMENTS, NAMES, READINGS, SEEDS, reading_runs, root
+from ..run.runlog import atomic_write_bytes
+from .calibrated_report import ROWS
+from .tables import _csv_bytes, _md_table, prediction_table, seed_metrics, table4, table5
+
+
+def robustness_table(
+    results: Path,
+    readings: Sequence[str] = NAMES,
+    seeds: Sequence[int] = SEEDS,
+    is_quick: bool = False,
+) -> pd.DataFrame:
+    """Long form: one row per (claim, reading) with the verdict, the % and its interval
+    (the prediction rate's row: the pooled rate and its interval), and the seeds."""
+    rows = []
+    for name in readings:
+        reading = BY_NAME[name]
+        runs = reading_runs(results, reading, seeds, is_quick)
+        sm = seed_metrics(runs)
+        frames = {"table4": table4(sm), "table5": table5(sm)}
+        pr = prediction_table(runs)
+        sel = pr[(pr["method"] == "mptnce") & (pr["definition"] == "random_detector_in_box")]
+        sel = sel[sel["seeds"] > 0]
+        rate = sel.iloc[0] if len(sel) else None
+        n = {(e, m): sum(r.experiment == e and r.method == m for r in runs)
+             for e in EXPERIMENTS for m in ("maddpg", "mptnce")}  # fmt: skip
+        rows.append({
+            "claim": "prediction rate > 90% (D24 default)", "reading": name,
+            "verdict": "missing" if rate is None else rate["verdict_over_90"],
+            "value": float("nan") if rate is None else rate["pooled_rate"],
+            "lo": float("nan") if rate is None else rate["interval_lo"],
+            "hi": float("nan") if rate is None else rate["interval_hi"],
+            "mptnce_seeds": n[("prediction", "mptnce")],
+            "maddpg_seeds": n[("prediction", "maddpg")],
+        })  # fmt: skip
+        labels = {(t, e, c): label for t, e, c, label in ROWS}
+        for table in ("table4", "table5"):
+            for _, r in frames[table].iterrows():
+                e, c = r["experiment"], r["curve"]
+                claim = labels.get((table, e, c), f"{table} {e} {c}")
+                rows.append({
+                    "claim": claim, "reading": name, "verdict": r["verdict"],
+                    "value": r["our_pct"], "lo": r["our_pct_lo"], "hi": r["our_pct_hi"],
+                    "mptnce_seeds": n[(e, "mptnce")], "maddpg_seeds": n[(e, "maddpg")],
+                })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _cell(r: pd.Series, rate: bool) -> str:
+    if not math.isfinite(float(r["value"])):
+        return f"**{r['verdict']}** (NA)"
+    if rate:
+        return f"**{r['verdict']}**: {r['value']:.3f} [{r['lo']:.3f}, {r['hi']:.3f}]"
+    return f"**{r['verdict']}**: {r['value']:.2f}% [{r['lo']:.2f}, {r['hi']:.2f}]"
+
+
+def table_markdown(
+    df: pd.DataFrame,
+    readings: Sequence[str] = NAMES,
+    seeds: Sequence[int] = SEEDS,
+    is_quick: bool = False,
+) -> str:
+    header = ["claim or row", *readings]
+    claims = list(dict.fromkeys(df["claim"]))
+    rows = []
+    for claim in claims:
+        cells = [claim]
+        for name in readings:
+            sel = df[(df["claim"] == claim) & (df["reading"] == name)]
+            cells.append(_cell(sel.iloc[0], claim.startswith("prediction rate")) if len(sel)
+                         else "**missing**")  # fmt: skip
+        rows.append(cells)
+    counts = []
+    for name in readings:
+        sel = df[df["reading"] == name]
+        counts.append(f"{name}: MPT-NCE {int(sel['mptnce_seeds'].min())}-"
+                     f"{int(sel['mptnce_seeds'].max())}, MADDPG {int(sel['maddpg_seeds'].min())}-"
+                     f"{int(sel['maddpg_seeds'].max())} seeds")  # fmt: skip
+    lines = [
+        "# Robustness: every claim's verdict under each reading of MPT-NCE",
+        "",
+        *(
+            ["> **SMOKE RUN (`--quick`): a check of the pipeline, not a result.**", ""]
+            if is_quick
+            else []
+        ),  # fmt: skip
+        "Calibrated scenes (results/calibration/selection.json); seeds "
+        f"{', '.join(map(str, seeds))} of each method; the verdict rules of tables/table4.md. "
+        "Cells: verdict: MPT-NCE vs MADDPG % [95% CI] (prediction rate: pooled rate "
+        "[interval]).",
+        "",
+        *[f"- `{r.name}`: {r.ids}" for r in READINGS if r.name in readings],
+        "",
+        "Finished runs per column: " + "; ".join(counts) + ".",
+        "",
+        _md_table(header, rows),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write(
+    results: Path,
+    readings: Sequence[str] = NAMES,
+    seeds: Sequence[int] = SEEDS,
+    is_quick: bool = False,
+) -> list[Path]:
+    """``robustness/table.csv`` and ``table.md`` from the finished runs."""
+    df = robustness_table(results, readings, seeds, is_quick)
+    out = root(results)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "table.csv", out / "table.md"]
+    atomic_write_bytes(paths[0], _csv_bytes(df))
+    atomic_write_bytes(paths[1], table_markdown(df, readings, seeds, is_quick).encode())
+    return paths

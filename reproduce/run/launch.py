@@ -1,0 +1,188 @@
+"""Running a plan of runs: the local process pool, the per-run worker set-up, failures
+reported per run, the progress line, and a plan's status (``reproduce/run/launch_ray.py``
+is the Ray launcher)."""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+
+from .config import ExperimentConfig
+from .runlog import is_finished, read_json
+
+
+def _init_worker() -> None:
+    import torch
+
+    from .memory import keep_heap
+
+    torch.set_num_threads(1)  # one intra-op thread per process (docs/performance.md, item 6)
+    keep_heap()  # no page faults re-taken every learn round (reproduce/run/memory.py)
+
+
+def check_device(cfg: ExperimentConfig) -> None:
+    """Before anything is written: a run asked for on a missing GPU fails here, not after
+    its folder holds a config that a retry on the CPU would conflict with."""
+    dev = cfg.maddpg.device
+    if dev.startswith("cuda"):
+        import torch
+
+        index = int(dev.split(":")[1]) if ":" in dev else 0
+        if not torch.cuda.is_available() or index >= torch.cuda.device_count():
+            raise RuntimeError(
+                f"--device {dev}: no such CUDA device here (torch.cuda.is_available() is "
+                f"{torch.cuda.is_available()}, {torch.cuda.device_count()} device(s)); "
+                "use --device cpu"
+            )
+
+
+def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Path:
+    check_device(cfg)
+    _init_worker()
+    from .train import train
+
+    return train(cfg, results, progress=progress)
+
+
+def run_all(
+    plan: list,
+    results: Path,
+    jobs: int,
+    label: str = "protocol",
+    launcher: str = "local",
+    address: str | None = None,
+) -> int:
+    """Train every run of ``plan`` not yet finished: ``jobs`` local processes at a time, or
+    one Ray task per run (``launcher="ray"``, ``reproduce/run/launch_ray.py``). A plan item is
+    a config (trained under ``results``) or a ``(config, results_root)`` pair. A run that
+    another driver is training (its folder's lock is held) is skipped, not failed."""
+    from .train import prepare, run_folder
+
+    items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
+    if launcher == "local":  # under Ray the workers check the GPU Ray gives them
+        for cfg, _ in items[:1]:
+            check_device(cfg)
+    todo = []
+    for cfg, root in items:
+        # read-only check first: refuses conflicting configs before anything trains
+        if prepare(run_folder(root, cfg), cfg, create=False) != "finished":
+            todo.append((cfg, root))
+    print(f"{label}: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
+    if not todo:
+        return 0
+    progress = Progress(label, len(todo), slots=jobs)
+    if launcher == "ray":
+        from .launch_ray import run_ray
+
+        run_ray(todo, progress, address)
+    elif jobs == 1:
+        progress.started()
+        for cfg, root in todo:
+            progress.finished(cfg, root, _call(train_one, cfg, root, True))
+    else:
+        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
+                                 initializer=_init_worker) as pool:  # fmt: skip
+            futures = {pool.submit(_call, train_one, c, r, False): (c, r) for c, r in todo}
+            progress.started(min(jobs, len(todo)))
+            for fut in as_completed(futures):
+                progress.finished(*futures[fut], fut.result())
+    return progress.close()
+
+
+def _call(fn, cfg, root, flag):
+    """``fn(cfg, root, flag)``, its failure returned rather than raised: one failed run
+    must not take the others down."""
+    from .runlog import RunBusy
+
+    try:
+        fn(cfg, root, flag)
+        return None
+    except RunBusy as err:
+        return err
+    except Exception as err:  # noqa: BLE001 (reported per run, then the exit code says so)
+        return RuntimeError(f"{type(err).__name__}: {err}")
+
+
+class Progress:
+    """The protocol's progress (runs finished, running, queued; ETA): a bar in a terminal,
+    plain lines otherwise (Docker logs, ``make run > log``)."""
+
+    def __init__(self, label: str, total: int, slots: int) -> None:
+        from tqdm import tqdm
+
+        self.label, self.total = label, total
+        self.done = self.running = self.failures = self.busy = 0
+        self.t0 = time.time()
+        self.bar = tqdm(total=total, desc=label, unit="run", disable=None)
+
+    def started(self, n: int = 1) -> None:
+        self.running += n
+
+    def finished(self, cfg, root, error: Exception | None) -> None:
+        from .runlog import RunBusy
+        from .train import run_folder
+
+        folder = run_folder(root, cfg)
+        self.done += 1
+        self.running = max(0, self.running - 1)
+        if isinstance(error, RunBusy):
+            self.busy += 1
+            print(f"run {folder} skipped: {error}", flush=True)
+        elif error is not None:
+            self.failures += 1
+            print(f"run {folder} failed: {error}", flush=True)
+        queued = self.total - self.done - self.running
+        if queued > 0:
+            self.running += 1  # the next queued run takes the freed slot
+            queued -= 1
+        self.bar.update()
+        if self.bar.disable:
+            eta = (time.time() - self.t0) / self.done * (self.total - self.done)
+            print(f"{self.label}: {self.done}/{self.total} finished, {self.running} running, "
+                  f"{queued} queued; ETA {eta / 60:.0f} min ({folder})", flush=True)  # fmt: skip
+
+    def close(self) -> int:
+        """1 if a run failed; ``BUSY_EXIT`` if runs were left to another driver (so that
+        ``reproduce-all`` does not go on to verdicts without them); else 0."""
+        self.bar.close()
+        if self.busy:
+            print(f"{self.label}: {self.busy} run(s) were being trained by another driver; "
+                  "run the command again once it is done")  # fmt: skip
+        return 1 if self.failures else BUSY_EXIT if self.busy else 0
+
+
+BUSY_EXIT = 3
+
+
+def status(plan: list, results: Path) -> int:
+    from .train import run_folder
+
+    done, partial, missing, walls, conflicts = [], [], [], [], []
+    for item in plan:
+        cfg, root = item if isinstance(item, tuple) else (item, Path(results))
+        folder = run_folder(root, cfg)
+        label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
+        stored = folder / "config.json"
+        if stored.exists() and read_json(stored).get("config_hash") != cfg.hash():
+            conflicts.append(label)
+        elif is_finished(folder):
+            done.append(label)
+            walls.append(read_json(folder / "manifest.json").get("wall_time_s", 0.0))
+        elif (folder / "resume.pt").exists():
+            partial.append(label)
+        else:
+            missing.append(label)
+    print(f"finished {len(done)}, partial {len(partial)}, not started {len(missing)}"
+          + (f", other config {len(conflicts)}" if conflicts else ""))  # fmt: skip
+    for label in conflicts:
+        print(f"  other config (not this plan's run; e.g. --quick differs): {label}")
+    for label in partial:
+        print(f"  partial: {label}")
+    if walls and (partial or missing):
+        mean = sum(walls) / len(walls)
+        eta = mean * (len(partial) + len(missing))
+        print(f"mean wall time per run {mean / 60:.1f} min; remaining about {eta / 3600:.2f} h "
+              "on one process (divide by --jobs)")  # fmt: skip
+    return 0
