@@ -128,8 +128,8 @@ def eval_runs(plan: list, results: Path, scenes: int) -> int:
                 file=sys.stderr,
             )
             continue
-        dims = VectorEnv(cfg.experiment, config=cfg.scene_config()).obs_dims
-        agent = load_policy(cfg, dims, policy)
+        env = VectorEnv(cfg.experiment, config=cfg.scene_config())
+        agent = load_policy(cfg, env.obs_dims, policy, env.action_dims)
         out = evaluate(lambda o, a=agent: a.act(o, explore=False), cfg.scene_config(), scenes,
                        cfg.seed)  # fmt: skip
         atomic_write_json(folder / f"eval_scenes{scenes}.json", out)

@@ -107,6 +107,7 @@ def compare(calls, z, atol, loose=None, loose_atol: float | None = 5e-5, agents=
     ``calls`` may hold the first learn call only; ``agents``: which (default all).
     Returns the worst difference over the compared entries."""
     worst = 0.0
+    assert len(calls) in (1, 2), len(calls)  # the first learn call, or both
     agents = range(len(shape_of(z)[0])) if agents is None else agents
     for call, (stats, weights) in zip(("after", "after2"), calls, strict=False):
         suffix = "" if call == "after" else "2"

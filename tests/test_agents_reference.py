@@ -110,9 +110,10 @@ def test_batched_equals_per_agent_with_mixed_action_sizes(shape, order, mptnce) 
     assert max(diffs.values()) < 1e-9, diffs
 
 
+@pytest.mark.parametrize("target", ["sample", "greedy"])
 @pytest.mark.parametrize("shared", [False, True], ids=["own-indices", "shared-indices"])
-def test_mixed_action_sizes_with_other_settings(shared) -> None:
-    cfg = MADDPGConfig(hidden=32, independent_indices=not shared, target_action="greedy")
+def test_mixed_action_sizes_with_other_settings(shared, target) -> None:
+    cfg = MADDPGConfig(hidden=32, independent_indices=not shared, target_action=target)
     alg, ref = run_rounds(*WORLD_COMM_LIKE[:1], cfg, MPTNCEConfig(), act_dims=WORLD_COMM_LIKE[1])
     diffs = weight_diffs(alg, ref)
     assert max(diffs.values()) < 1e-9, diffs

@@ -49,3 +49,13 @@ def test_no_forbidden_imports(folder, forbidden):
 def test_the_check_sees_relative_imports():
     names = _imports(ROOT / "reproduce" / "analysis" / "calibration_table.py")
     assert "reproduce.run.calibration" in names and "reproduce.analysis.metrics" in names
+
+
+def test_provenance_reads_the_whole_checkout():
+    """The manifests' commit and dirty flag come from the folder that holds all three
+    packages, not from ``reproduce/`` alone (where ``git status -- .`` would miss edits to
+    ``agents/`` and ``paper_env/``)."""
+    from reproduce.run import train
+
+    assert train.CHECKOUT == ROOT
+    assert {"agents", "paper_env", "reproduce"} <= {p.name for p in train.CHECKOUT.iterdir()}

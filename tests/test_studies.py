@@ -12,7 +12,7 @@ import pytest
 from reproduce.cli import main
 from reproduce.run import benchmark, robustness
 from reproduce.run import calibration as cal
-from reproduce.run.train import teams_of
+from reproduce.run.runlog import teams_of
 
 ENV = {"half_extent": 0.5, "arena_scaling": "layout", "collision_bonus": 5.0}
 
@@ -61,6 +61,7 @@ def test_robustness_plan_shares_the_calibrated_runs_and_isolates_the_rest(tmp_pa
     assert {r.name for _, r in own} == set(robustness.NAMES) - {"default"}
     for c, r in own:
         assert c.scene_config().half_extent == 0.5  # the calibrated scene
+        assert c.maddpg.truncation_as_done == (r.name == "literal-terminal")  # D15 only there
         assert (c.method == "maddpg") == (r.name == "literal-terminal" and c.method == "maddpg")
         if r.name == "literal-terminal":
             assert c.maddpg.truncation_as_done and (
@@ -76,23 +77,26 @@ def test_quick_studies_fill_every_cell(tmp_path):
     args = ["--quick", "--seeds", "0-2", "--results", str(tmp_path)]
     assert main(["robustness", "train", "--jobs", "2", *args]) == 0
     assert main(["robustness", "report", *args]) == 0
-    df = pd.read_csv(tmp_path / "robustness" / "table.csv")
+    assert not (tmp_path / "calibrated").exists()  # smoke runs stay out of the real folders
+    df = pd.read_csv(tmp_path / "robustness" / "quick" / "table.csv")
     assert set(df["reading"]) == set(robustness.NAMES)
     assert len(df) == len(robustness.NAMES) * (1 + 12)  # prediction rate + 12 table rows
     assert not df["verdict"].isin(["missing"]).any()
     assert (df["mptnce_seeds"] == 3).all() and (df["maddpg_seeds"] == 3).all()
-    md = (tmp_path / "robustness" / "table.md").read_text()
+    md = (tmp_path / "robustness" / "quick" / "table.md").read_text()
     assert "SMOKE RUN" in md and "| table5 tracking detection |" in md
 
     assert main(["benchmark", "train", "--jobs", "2", *args]) == 0
     assert main(["benchmark", "report", *args]) == 0
-    bench = pd.read_csv(tmp_path / "benchmark" / "table.csv")
+    bench = pd.read_csv(tmp_path / "benchmark" / "quick" / "table.csv")
     assert len(bench) == 2 * 3 * 2  # scenes x curves x measures
     assert (bench["maddpg_n"] == 3).all() and (bench["mptnce_n"] == 3).all()
     assert bench["direction"].isin(["MPT-NCE better", "MPT-NCE worse",
                                     "no clear difference"]).all()  # fmt: skip
-    assert (tmp_path / "benchmark" / "fig_benchmark.png").stat().st_size > 0
-    returns = tmp_path / "benchmark" / "runs" / "simple_world_comm" / "maddpg" / "seed0"
+    assert (tmp_path / "benchmark" / "quick" / "fig_benchmark.png").stat().st_size > 0
+    assert "SMOKE RUN" in (tmp_path / "benchmark" / "quick" / "table.md").read_text()
+    assert not (tmp_path / "benchmark" / "runs").exists()
+    returns = tmp_path / "benchmark" / "quick" / "runs" / "simple_world_comm" / "maddpg" / "seed0"
     assert json.loads((returns / "config.json").read_text())["env"]["physics"]["integrator"] == (
         "farama"
     )

@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..run.benchmark import SCENES, root
-from ..run.runlog import RunLog, atomic_write_bytes, finished_runs
+from ..run.benchmark import SCENES, plan, root
+from ..run.runlog import RunLog, atomic_write_bytes, is_finished, load_run, read_json
 from . import metrics, stats
 from .tables import (
     METHOD_LABEL,
@@ -37,6 +37,11 @@ RULES = (
     "Direction: 'MPT-NCE better' / 'MPT-NCE worse' when the interval of % excludes 0 "
     "(for time, lower is better), 'no clear difference' otherwise, 'NA' with fewer than "
     "3 seeds per method.",
+    "Both teams of a run learn with the same method, so a team's row compares MPT-NCE "
+    "against MPT-NCE with MADDPG against MADDPG: one team's gain is partly the other's "
+    "loss (as for the paper's detection and interference curves).",
+    "Stable time: a seed whose curve never settles counts as its episode budget; "
+    "'unstable' says how many (D22).",
 )
 
 
@@ -58,6 +63,10 @@ def benchmark_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
                                                          method))  # fmt: skip
                     for key in ("n", "mean", "mean_lo", "mean_hi"):
                         row[f"{method}_{key}"] = s[key]
+                    reached = sm.loc[sel & (sm["curve"] == curve), "reached_stable"]
+                    row[f"{method}_unstable"] = (
+                        int((~reached.astype(bool)).sum()) if col == "stable_time" else 0
+                    )
                 new, old = xs["mptnce"], xs["maddpg"]
                 row["our_pct"] = pct(row["mptnce_mean"], row["maddpg_mean"])
                 row["our_pct_lo"], row["our_pct_hi"] = stats.stratified_bootstrap_compare(
@@ -81,9 +90,11 @@ def table_markdown(df: pd.DataFrame, is_quick: bool = False) -> str:
         digits = 2 if r["measure"] == "stable_reward" else 0
         cells = [r["scene"], TEAM_LABEL[r["curve"]], label[r["measure"]]]
         for m in METHODS:
-            n = int(r[f"{m}_n"])
+            n, never = int(r[f"{m}_n"]), int(r[f"{m}_unstable"])
+            extra = f", {never} unstable" if never else ""
             cells.append(
-                f"{_interval(r[f'{m}_mean'], r[f'{m}_mean_lo'], r[f'{m}_mean_hi'], digits)} ({n})"
+                f"{_interval(r[f'{m}_mean'], r[f'{m}_mean_lo'], r[f'{m}_mean_hi'], digits)}"
+                f" ({n}{extra})"
             )
         cells.append(_interval(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
         cells.append("NA" if not np.isfinite(r["prob_improvement"]) else
@@ -129,13 +140,26 @@ def figure(bands: pd.DataFrame, out_dir: Path) -> list[Path]:
     return _save(fig, out_dir, "fig_benchmark")
 
 
-def write(results: Path, is_quick: bool = False, **_plan_args) -> list[Path]:
-    """``benchmark/{table.csv, table.md, curve_bands.csv, fig_benchmark.png/.pdf}`` from
-    every finished benchmark run (the scene and seed arguments of the plan are not
-    needed: the folder holds only benchmark runs)."""
-    out = root(results)
-    runs_dir = out / "runs"
-    runs = finished_runs(runs_dir) if runs_dir.exists() else []
+def plan_runs(results: Path, **plan_args) -> tuple[list[RunLog], Path]:
+    """The finished runs of ``plan(results, **plan_args)`` (config hashes checked) and the
+    folder the plan trains into (``benchmark/`` or, for ``--quick``, ``benchmark/quick/``)."""
+    from ..run.train import run_folder
+
+    runs, out = [], root(results)
+    for cfg, where in plan(results, **plan_args):
+        out = where
+        folder = run_folder(where, cfg)
+        if is_finished(folder) and read_json(folder / "config.json").get("config_hash") == (
+            cfg.hash()
+        ):
+            runs.append(load_run(folder))
+    return runs, out
+
+
+def write(results: Path, is_quick: bool = False, **plan_args) -> list[Path]:
+    """``table.csv``, ``table.md``, ``curve_bands.csv`` and ``fig_benchmark.png/.pdf`` from
+    the plan's finished runs, in the folder it trains into."""
+    runs, out = plan_runs(results, is_quick=is_quick, **plan_args)
     df = benchmark_table(runs)
     bands = curve_bands(runs, experiments=SCENES)
     out.mkdir(parents=True, exist_ok=True)

@@ -117,7 +117,7 @@ def write(
 ) -> list[Path]:
     """``robustness/table.csv`` and ``table.md`` from the finished runs."""
     df = robustness_table(results, readings, seeds, is_quick)
-    out = root(results)
+    out = root(results) / "quick" if is_quick else root(results)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "table.csv", out / "table.md"]
     atomic_write_bytes(paths[0], _csv_bytes(df))

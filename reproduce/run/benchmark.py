@@ -3,12 +3,13 @@ question: ``simple_tag`` and ``simple_world_comm``, mpe2-exact (the ``farama`` i
 and action sign, proven step for step in ``tests/test_env_parity_mpe2.py``), PARL's
 settings (25,000 episodes of 25 steps), both methods at their defaults, 10 seeds each.
 
-Runs live in ``<results>/benchmark/runs/<scene>/<method>/seed<k>/``. The metrics and
+Runs live in ``<results>/benchmark/runs/<scene>/<method>/seed<k>/`` (``--quick`` runs, a
+pipeline check, in ``<results>/benchmark/quick/runs/``). The metrics and
 verdict rules are the paper scenes': stable reward (D23) and stable training time (D22)
 of window-mean curves (D21), 95% bootstrap intervals across seeds, and the direction
 rule of ``tables.direction`` (there is no paper claim to reproduce). The two teams are
 the chasers (MPE's adversaries, in the ``detection`` column) and the chased (MPE's good
-agents, in ``interference``), as ``train.teams_of`` assigns them.
+agents, in ``interference``), as ``runlog.teams_of`` assigns them.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def plan(
     bad = [s for s in scenes if s not in SCENES]
     if bad:
         raise ValueError(f"benchmark scenes must be among {SCENES}, got {bad}")
-    out = root(results)
+    out = root(results) / "quick" if is_quick else root(results)  # smoke runs kept apart
     shrink = quick if is_quick else (lambda cfg: cfg)
     return [
         (shrink(ExperimentConfig(experiment=scene, method=m, seed=s, env=dict(ENV))), out)

@@ -19,6 +19,7 @@ from paper_env import VectorEnv
 
 from ..protocol import PAPER_SCENES
 from .loop import env_actions
+from .runlog import teams_of
 
 Policy = Callable[[list[np.ndarray]], np.ndarray]
 """Maps one ``[W, obs_dim_i]`` array per agent to actions ``[W, A, act_dim]`` (padded
@@ -40,7 +41,7 @@ def rollout(policy: Policy, scene_config, scenes: int, seed: int) -> dict[str, n
         hits += info["collisions"]
         if trunc.all():
             break
-    det = np.array([n.startswith("detector") for n in env.agent_names])
+    det = np.array([t == "detection" for t in teams_of(env.agent_names)])
     pos = env.state.pos[:, : env.n_agents]
     tgt_dist = np.linalg.norm(pos[:, det][:, :, None] - pos[:, ~det][:, None], axis=-1)
     mutable = np.array([n.startswith("mutable") for n in env.agent_names])

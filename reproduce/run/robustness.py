@@ -18,7 +18,8 @@ Readings (REPRODUCIBILITY.md, "The readings grid"):
   from 0.2 to 0.4), the largest change the text still supports.
 
 Runs of a reading other than ``default`` live in
-``<results>/robustness/<reading>/runs/<experiment>/<method>/seed<k>/``.
+``<results>/robustness/<reading>/runs/<experiment>/<method>/seed<k>/``; ``--quick`` runs
+(a pipeline check) in ``<results>/robustness/quick/``, apart from every real run.
 """
 
 from __future__ import annotations
@@ -91,8 +92,12 @@ def _config(
         over["maddpg"] = dict(reading.maddpg)
     if method == "mptnce" and reading.mptnce:
         over["mptnce"] = dict(reading.mptnce)
-    cfg = quick(cfg) if is_quick else cfg
-    if reading.name == "default" or (method == "maddpg" and not reading.maddpg):
+    shared = reading.name == "default" or (method == "maddpg" and not reading.maddpg)
+    if is_quick:  # smoke runs never enter the real run folders (nor conflict with them)
+        cfg = quick(cfg)
+        where = root(results) / "quick" / ("calibrated" if shared else reading.name)
+        return (cfg if shared else cfg.with_overrides(over)), where
+    if shared:
         return cfg, calibrated_root(results)
     return cfg.with_overrides(over), root(results) / reading.name
 

@@ -34,6 +34,16 @@ import numpy as np
 TEAMS = ("detection", "interference")
 
 
+CHASERS = ("detector", "adversary", "leadadversary")
+"""Agents of the team rewarded for contact: the paper's detectors, MPE's adversaries."""
+
+
+def teams_of(names: list[str]) -> list[str]:
+    """``detection`` for the chasing team (detectors; in MPE's scenes the adversaries),
+    ``interference`` for the chased one (interference agents; MPE's good agents)."""
+    return ["detection" if n.startswith(CHASERS) else "interference" for n in names]
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

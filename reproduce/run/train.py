@@ -38,6 +38,7 @@ from .runlog import (
     read_json,
     run_lock,
     save_returns,
+    teams_of,
 )
 
 
@@ -55,16 +56,6 @@ def make_agent(
     """The run's learner; ``act_dims`` per agent (MPE's 5 for every agent when None)."""
     mptnce = cfg.mptnce if cfg.method == "mptnce" else None
     return MultiAgent(obs_dims, act_dims or 5, cfg.maddpg, mptnce, seed=cfg.seed)
-
-
-CHASERS = ("detector", "adversary", "leadadversary")
-"""Agents of the team rewarded for contact: the paper's detectors, MPE's adversaries."""
-
-
-def teams_of(names: list[str]) -> list[str]:
-    """``detection`` for the chasing team (detectors; in MPE's scenes the adversaries),
-    ``interference`` for the chased one (interference agents; MPE's good agents)."""
-    return ["detection" if n.startswith(CHASERS) else "interference" for n in names]
 
 
 def prepare(folder: Path, cfg: ExperimentConfig, create: bool = True) -> str:
@@ -303,8 +294,9 @@ def manifest(
     }
 
 
-CHECKOUT = Path(__file__).resolve().parents[1]
-"""The checkout this code was loaded from (its git commit is the runs' provenance)."""
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The checkout this code was loaded from, the folder holding ``reproduce/`` (its git
+commit is the runs' provenance; its whole tree but ``results/`` decides "dirty")."""
 
 
 def _git(*args: str) -> str:
