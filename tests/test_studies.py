@@ -109,3 +109,22 @@ def test_study_cli_names_bad_subsets():
     with pytest.raises(SystemExit, match=r"--only must be a comma-separated subset of "
                        r"\('default', 'own-masked'"):  # fmt: skip
         main(["robustness", "status", "--only", "masked"])
+
+
+def test_benchmark_rows_of_a_paper_scene_equal_its_protocol_tables():
+    """The benchmark table's paper-scene rows are the protocol's Table 4 / 5 numbers, not
+    a second bootstrap of the same seeds."""
+    from reproduce.analysis.benchmark_table import benchmark_table
+    from reproduce.analysis.tables import table4, table5
+    from tests.test_tables_figures import BETTER, SEEDS, synthetic_run
+
+    runs = [synthetic_run("tracking", m, s, BETTER[("tracking", m)])
+            for m in ("maddpg", "mptnce") for s in range(SEEDS)]  # fmt: skip
+    bench = benchmark_table({"tracking (default reading)": runs})
+    for name, table, measure in (("table4", table4(runs), "stable_reward"),
+                                 ("table5", table5(runs), "stable_time")):  # fmt: skip
+        for _, row in table[table["experiment"] == "tracking"].iterrows():
+            b = bench[(bench["curve"] == row["curve"]) & (bench["measure"] == measure)].iloc[0]
+            for col in ("maddpg_mean_lo", "mptnce_mean_hi", "our_pct", "our_pct_lo", "our_pct_hi"):
+                assert b[col] == row[col], (name, row["curve"], col)
+            assert b["direction"] == row["direction"]

@@ -11,8 +11,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..protocol import EXPERIMENTS
 from ..run.benchmark import SCENES, plan, root
-from ..run.runlog import RunLog, atomic_write_bytes, is_finished, load_run, read_json
+from ..run.runlog import (
+    RunLog,
+    atomic_write_bytes,
+    finished_runs,
+    is_finished,
+    load_run,
+    read_json,
+)
 from . import metrics, stats
 from .tables import (
     METHOD_LABEL,
@@ -26,10 +34,15 @@ from .tables import (
 )
 
 TEAM_LABEL = {"overall": "all agents", "detection": "adversaries", "interference": "good agents"}
+PAPER_TEAM_LABEL = {"overall": "all agents", "detection": "detectors",
+                    "interference": "interference agents"}  # fmt: skip
 MEASURES = (
     ("stable_reward", "stable reward (D23)", metrics.pct_increase_reward, True),
     ("stable_time", "stable time, episodes (D22)", metrics.pct_increase_time, False),
 )
+RNG_NAME = {"stable_reward": "table4", "stable_time": "table5"}
+"""Bootstrap keys as ``tables.table4`` / ``table5`` use them, so a paper scene's row here
+has the very numbers of its protocol's Table 4 / 5 row."""
 RULES = (
     "Per scene, team and measure: each method's across-seed mean with its 95% bootstrap "
     "interval; % = MPT-NCE relative to MADDPG (D25) with a stratified bootstrap interval; "
@@ -42,15 +55,31 @@ RULES = (
     "loss (as for the paper's detection and interference curves).",
     "Stable time: a seed whose curve never settles counts as its episode budget; "
     "'unstable' says how many (D22).",
+    "The paper scenes' rows (after the benchmark's) come from their protocols' runs "
+    "(results/runs, results/calibrated/runs) and equal those protocols' Table 4 / 5 rows "
+    "(tracking under the calibrated reading: the red interference agents only, D28).",
 )
 
 
-def benchmark_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
+PAPER_READINGS = (("default reading", "runs"), ("calibrated reading", "calibrated/runs"))
+"""The paper scenes' protocol runs, shown beside the benchmark (``<results>/<folder>``)."""
+
+
+def benchmark_table(
+    runs: Sequence[RunLog] | dict[str, Sequence[RunLog]], rng_seed: int = 0
+) -> pd.DataFrame:
     """One row per (scene, curve, measure): per method ``n``, ``mean`` and its interval,
-    ``our_pct`` with its interval, ``prob_improvement`` and ``direction``."""
-    sm = seed_metrics(runs)
+    ``our_pct`` with its interval, ``prob_improvement`` and ``direction``. ``runs``: the
+    benchmark's runs, or ``{scene label: runs of one scene}`` (the paper scenes beside
+    them)."""
+    groups = runs if isinstance(runs, dict) else {
+        s: [r for r in runs if r.experiment == s] for s in SCENES
+    }  # fmt: skip
     rows = []
-    for scene in SCENES:
+    for scene, group in groups.items():
+        sm = seed_metrics(group)
+        experiment = group[0].experiment if group else scene
+        sm = sm.assign(experiment=scene)  # one scene per group
         for curve in metrics.CURVES:
             for col, _, pct, higher in MEASURES:
                 row: dict[str, Any] = {"scene": scene, "curve": curve, "measure": col}
@@ -59,8 +88,8 @@ def benchmark_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
                     sel = (sm["experiment"] == scene) & (sm["method"] == method)
                     x = sm.loc[sel & (sm["curve"] == curve), col].to_numpy(np.float64)
                     xs[method] = x
-                    s = stats.summarize(x, stats.rng_for(rng_seed, "bench", scene, curve, col,
-                                                         method))  # fmt: skip
+                    key = (RNG_NAME[col], experiment, curve, method)
+                    s = stats.summarize(x, stats.rng_for(rng_seed, *key))
                     for key in ("n", "mean", "mean_lo", "mean_hi"):
                         row[f"{method}_{key}"] = s[key]
                     reached = sm.loc[sel & (sm["curve"] == curve), "reached_stable"]
@@ -71,7 +100,7 @@ def benchmark_table(runs: Sequence[RunLog], rng_seed: int = 0) -> pd.DataFrame:
                 row["our_pct"] = pct(row["mptnce_mean"], row["maddpg_mean"])
                 row["our_pct_lo"], row["our_pct_hi"] = stats.stratified_bootstrap_compare(
                     new, old, stats.mean, pct,
-                    rng=stats.rng_for(rng_seed, "bench", scene, curve, col, "pct"),
+                    rng=stats.rng_for(rng_seed, RNG_NAME[col], experiment, curve, "pct"),
                 )  # fmt: skip
                 row["prob_improvement"] = stats.probability_of_improvement(new, old, higher)
                 row["direction"] = direction(row["our_pct_lo"], row["our_pct_hi"], new.size,
@@ -88,7 +117,8 @@ def table_markdown(df: pd.DataFrame, is_quick: bool = False) -> str:
     rows = []
     for _, r in df.iterrows():
         digits = 2 if r["measure"] == "stable_reward" else 0
-        cells = [r["scene"], TEAM_LABEL[r["curve"]], label[r["measure"]]]
+        teams = TEAM_LABEL if r["scene"] in SCENES else PAPER_TEAM_LABEL
+        cells = [r["scene"], teams[r["curve"]], label[r["measure"]]]
         for m in METHODS:
             n, never = int(r[f"{m}_n"]), int(r[f"{m}_unstable"])
             extra = f", {never} unstable" if never else ""
@@ -140,6 +170,19 @@ def figure(bands: pd.DataFrame, out_dir: Path) -> list[Path]:
     return _save(fig, out_dir, "fig_benchmark")
 
 
+def paper_scene_runs(results: Path) -> dict[str, list[RunLog]]:
+    """The paper scenes' finished protocol runs, by ``"<experiment> (<reading>)"``."""
+    out = {}
+    for reading, folder in PAPER_READINGS:
+        path = Path(results) / folder
+        runs = finished_runs(path) if path.exists() else []
+        for e in EXPERIMENTS:
+            chosen = [r for r in runs if r.experiment == e]
+            if chosen:
+                out[f"{e} ({reading})"] = chosen
+    return out
+
+
 def plan_runs(results: Path, **plan_args) -> tuple[list[RunLog], Path]:
     """The finished runs of ``plan(results, **plan_args)`` (config hashes checked) and the
     folder the plan trains into (``benchmark/`` or, for ``--quick``, ``benchmark/quick/``)."""
@@ -160,7 +203,10 @@ def write(results: Path, is_quick: bool = False, **plan_args) -> list[Path]:
     """``table.csv``, ``table.md``, ``curve_bands.csv`` and ``fig_benchmark.png/.pdf`` from
     the plan's finished runs, in the folder it trains into."""
     runs, out = plan_runs(results, is_quick=is_quick, **plan_args)
-    df = benchmark_table(runs)
+    groups = {s: [r for r in runs if r.experiment == s] for s in SCENES}
+    if not is_quick:  # beside them, the paper scenes' protocols (same metrics and rules)
+        groups.update(paper_scene_runs(results))
+    df = benchmark_table(groups)
     bands = curve_bands(runs, experiments=SCENES)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "table.csv", out / "table.md", out / "curve_bands.csv"]
