@@ -40,7 +40,7 @@ figures: $(STAMP)
 		$(VENV)/bin/reproduce calibrate table --results $(RESULTS); fi
 	if [ -d $(RESULTS)/calibrated/runs ]; then \
 		$(VENV)/bin/reproduce calibrate report --results $(RESULTS); fi
-	if [ -d $(RESULTS)/benchmark/runs ]; then \
+	if [ -d $(RESULTS)/benchmark ]; then \
 		$(VENV)/bin/reproduce benchmark report --results $(RESULTS); fi
 	if [ -d $(RESULTS)/robustness ]; then \
 		$(VENV)/bin/reproduce robustness report --results $(RESULTS); fi
