@@ -31,14 +31,18 @@ def study_sections(results_dir: Path) -> list[str]:
         ]
     bench = results_dir / "benchmark" / "table.md"
     if bench.exists():
+        fig = results_dir / "benchmark" / "fig_benchmark.png"
+        curves = " (no benchmark run has finished: no curves yet)."
+        if fig.exists():
+            curves = " curves: [benchmark/fig_benchmark.png](benchmark/fig_benchmark.png)."
         out += [
             "",
             "## Standard benchmark: MPE's simple_tag and simple_world_comm",
             "",
             "No reading of the paper is in question here: mpe2-exact scenes, PARL's "
-            "settings, both methods at their defaults. From "
-            "[benchmark/table.md](benchmark/table.md) (`reproduce benchmark report`); "
-            "curves: [benchmark/fig_benchmark.png](benchmark/fig_benchmark.png).",
+            "settings, both methods at their defaults; the paper scenes' protocols beside "
+            "them. From [benchmark/table.md](benchmark/table.md) (`reproduce benchmark "
+            "report`);" + curves,
             *_body(bench),
         ]
     return out
