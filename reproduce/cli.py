@@ -227,7 +227,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 130
     except (ValueError, RuntimeError, OSError) as err:
-        print(f"reproduce {args.command}: error: {err}", file=sys.stderr)
+        from .run.config import explain
+
+        print(f"reproduce {args.command}: error: {explain(err)}", file=sys.stderr)
         return 2
 
 

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from pydantic import ValidationError
 
 from agents import (
     MADDPG,
@@ -36,40 +37,49 @@ def test_defaults_are_parl_numbers_and_table3() -> None:
 
 
 @pytest.mark.parametrize(
-    ("make", "message"),
+    ("make", "field", "allowed"),
     [
-        (
-            lambda: MPTNCEConfig(target_form="foo"),
-            "mptnce.target_form must be one of ('discounted', 'literal', 'joint_discounted'), "
-            "got 'foo'",
-        ),
-        (lambda: MPTNCEConfig(own_q="global"), "mptnce.own_q must be one of"),
-        (lambda: MPTNCEConfig(policy_lookahead="yes"), "mptnce.policy_lookahead must be one of"),
-        (
-            lambda: MPTNCEConfig(alpha=1.5),
-            "mptnce.alpha must be a real number in [0.0, 1.0], got 1.5",
-        ),
-        (lambda: MPTNCEConfig(phi=-0.1), "mptnce.phi must be a real number in [0.0, 1.0]"),
-        (lambda: MPTNCEConfig(beta=float("nan")), "mptnce.beta must be"),
-        (lambda: OptimConfig(actor_lr=-0.01), "optim.actor_lr must be a real number in (0.0, inf]"),
-        (lambda: OptimConfig(critic_lr=0), "optim.critic_lr must be"),
-        (lambda: OptimConfig(clip_mode="norm"), "optim.clip_mode must be one of"),
-        (lambda: OptimConfig(adam_betas=(0.9, 1.0)), "optim.adam_betas[1] must be < 1"),
-        (lambda: MADDPGConfig(gamma=1.2), "gamma must be a real number in [0.0, 1.0], got 1.2"),
-        (lambda: MADDPGConfig(batch_size=0), "batch_size must be an integer >= 1, got 0"),
-        (lambda: MADDPGConfig(batch_size=True), "batch_size must be an integer"),
-        (lambda: MADDPGConfig(learn_every=2.5), "learn_every must be an integer"),
-        (lambda: MADDPGConfig(update_order="random"), "update_order must be one of"),
-        (lambda: MADDPGConfig(target_action="argmax"), "target_action must be one of"),
-        (lambda: MADDPGConfig(device="tpu"), "device must be 'cpu', 'cuda' or 'cuda:<index>'"),
-        (lambda: MADDPGConfig(learn_start=200, buffer_size=100), "learn_start must be <= buffer"),
-        (lambda: MADDPGConfig(truncation_as_done="no"), "truncation_as_done must be a bool"),
+        (lambda: MPTNCEConfig(target_form="foo"), "target_form",
+         "'discounted', 'literal' or 'joint_discounted'"),
+        (lambda: MPTNCEConfig(own_q="global"), "own_q", "'local', 'masked' or 'none'"),
+        (lambda: MPTNCEConfig(policy_lookahead="yes"), "policy_lookahead", "'lookahead' or 'none'"),
+        (lambda: MPTNCEConfig(alpha=1.5), "alpha", "less than or equal to 1"),
+        (lambda: MPTNCEConfig(phi=-0.1), "phi", "greater than or equal to 0"),
+        (lambda: MPTNCEConfig(beta=float("nan")), "beta", "finite number"),
+        (lambda: OptimConfig(actor_lr=-0.01), "actor_lr", "greater than 0"),
+        (lambda: OptimConfig(critic_lr=0), "critic_lr", "greater than 0"),
+        (lambda: OptimConfig(clip_mode="norm"), "clip_mode", "'per_tensor' or 'global'"),
+        (lambda: OptimConfig(adam_betas=(0.9, 1.0)), "adam_betas.1", "less than 1"),
+        (lambda: MADDPGConfig(gamma=1.2), "gamma", "less than or equal to 1"),
+        (lambda: MADDPGConfig(batch_size=0), "batch_size", "greater than or equal to 1"),
+        (lambda: MADDPGConfig(batch_size=True), "batch_size", "valid integer"),
+        (lambda: MADDPGConfig(learn_every=2.5), "learn_every", "valid integer"),
+        (lambda: MADDPGConfig(hidden="64"), "hidden", "valid integer"),
+        (lambda: MADDPGConfig(tau="0.1"), "tau", "valid number"),
+        (lambda: MADDPGConfig(update_order="random"), "update_order",
+         "'simultaneous' or 'sequential'"),
+        (lambda: MADDPGConfig(target_action="argmax"), "target_action", "'sample' or 'greedy'"),
+        (lambda: MADDPGConfig(device="tpu"), "device", "cuda:"),
+        (lambda: MADDPGConfig(truncation_as_done="no"), "truncation_as_done", "valid boolean"),
+        (lambda: MADDPGConfig(truncation_as_done=1), "truncation_as_done", "valid boolean"),
     ],
-)
-def test_bad_values_fail_with_a_message_naming_field_value_and_choices(make, message) -> None:
-    with pytest.raises(ValueError) as err:
+)  # fmt: skip
+def test_bad_values_fail_with_a_message_naming_field_value_and_choices(make, field, allowed):
+    with pytest.raises(ValidationError) as err:
         make()
-    assert message in str(err.value)
+    (problem,) = err.value.errors()
+    assert ".".join(map(str, problem["loc"])) == field
+    assert allowed in problem["msg"] and repr(problem["input"]) in str(err.value)
+
+
+def test_cross_field_rule_names_both_fields() -> None:
+    with pytest.raises(ValueError, match=r"learn_start must be <= buffer_size \(100\), got 200"):
+        MADDPGConfig(learn_start=200, buffer_size=100)
+
+
+def test_an_int_is_a_valid_real_and_is_stored_as_float() -> None:
+    c = MADDPGConfig(gamma=1, optim=OptimConfig(adam_betas=[0, 0.5]))
+    assert c.gamma == 1.0 and isinstance(c.gamma, float) and c.optim.adam_betas == (0.0, 0.5)
 
 
 def test_configs_are_frozen() -> None:
@@ -82,11 +92,11 @@ def test_from_dict_round_trips_and_rejects_unknown_keys() -> None:
     assert MADDPGConfig.from_dict(c.to_dict()) == c
     m = MPTNCEConfig(alpha=1.0, own_q="masked")
     assert MPTNCEConfig.from_dict(m.to_dict()) == m
-    with pytest.raises(ValueError, match=r"unknown MADDPGConfig key\(s\) \['lr'\]"):
+    with pytest.raises(ValueError, match=r"lr\n  Unexpected keyword argument"):
         MADDPGConfig.from_dict({"lr": 0.1})
-    with pytest.raises(ValueError, match=r"unknown OptimConfig key\(s\) \['betas'\]"):
+    with pytest.raises(ValueError, match=r"optim.betas\n  Unexpected keyword argument"):
         MADDPGConfig.from_dict({"optim": {"betas": [0.9, 0.99]}})
-    with pytest.raises(ValueError, match="optim.actor_lr must be"):
+    with pytest.raises(ValueError, match=r"optim.actor_lr\n  Input should be greater than 0"):
         MADDPGConfig.from_dict({"optim": {"actor_lr": -1.0}})
 
 

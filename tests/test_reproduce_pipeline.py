@@ -16,7 +16,7 @@ import pytest
 
 from reproduce.cli import main, main_all
 from reproduce.commands import resolve
-from reproduce.run.config import ExperimentConfig, quick
+from reproduce.run.config import ExperimentConfig, explain, quick
 from reproduce.run.train import RunConflict, run_folder, train
 
 pytestmark = pytest.mark.slow
@@ -198,26 +198,31 @@ def test_cli_rejects_unknown_names(argv, message, capsys):
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"episode": 10}, r"unknown config field\(s\) \['episode'\]"),
-        ({"maddpg": {"lr": 0.1}}, r"unknown MADDPGConfig key\(s\) \['lr'\]"),
-        ({"mptnce": {"alpha": 1.5}}, "mptnce.alpha must be a real number in"),
-        ({"mptnce": {"target_form": "x"}}, "mptnce.target_form must be one of"),
-        ({"env": {"arena": "torus"}}, "arena must be one of"),
-        ({"episodes": 0}, "episodes must be an integer >= 1"),
-        ({"episodes": 10, "n_worlds": 4}, r"episodes \(10\) must be a multiple of n_worlds"),
-        ({"method": "ppo"}, r"method must be one of \('maddpg', 'mptnce'\)"),
+        ({"episode": 10}, "unknown field 'episode'"),
+        ({"maddpg": {"lr": 0.1}}, "unknown field 'maddpg.lr'"),
+        ({"mptnce": {"alpha": 1.5}},
+         "mptnce.alpha: input should be less than or equal to 1, got 1.5"),
+        ({"mptnce": {"target_form": "x"}},
+         "mptnce.target_form: input should be 'discounted', 'literal' or 'joint_discounted'"),
+        ({"env": {"arena": "torus"}}, "env.arena: input should be 'walls' or 'open', got 'torus'"),
+        ({"episodes": 0}, "episodes: input should be greater than or equal to 1, got 0"),
+        ({"episodes": 10, "n_worlds": 4}, "episodes (10) must be a multiple of n_worlds (4)"),
+        ({"method": "ppo"}, "method: input should be 'maddpg' or 'mptnce', got 'ppo'"),
     ],
-)
+)  # fmt: skip
 def test_malformed_config_is_rejected_before_training(overrides, message, tmp_path):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError) as err:
         resolve("prediction", "maddpg", 0, True, overrides)
+    assert message in explain(err.value)
     assert not (tmp_path / "runs").exists()
 
 
 def test_malformed_set_reports_the_field(tmp_path, capsys):
     rc = main(["train", "--experiment", "prediction", "--method", "maddpg", "--quick",
                "--set", "maddpg.batch_size=-3", "--results", str(tmp_path)])  # fmt: skip
-    assert rc == 2 and "batch_size must be an integer >= 1" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert rc == 2 and "maddpg.batch_size: input should be greater than or equal to 1" in err
+    assert "\n" not in err.strip() and "got -3" in err
 
 
 def test_corrupted_run_folder_gives_a_clear_message(tmp_path, capsys):

@@ -10,10 +10,13 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import field
+from typing import Any, Literal
 
-from agents.config import MADDPGConfig, MPTNCEConfig
+from pydantic import StrictBool, TypeAdapter, ValidationError
+from pydantic.dataclasses import dataclass
+
+from agents.config import CONFIG, Count, MADDPGConfig, MPTNCEConfig, PositiveCount
 from paper_env import make_config
 
 from ..protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WINDOW
@@ -21,25 +24,20 @@ from ..protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WIN
 __all__ = ["EXPERIMENTS", "METHODS", "ExperimentConfig", "quick"]
 
 
-def _int(name: str, value: Any, lo: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < lo:
-        raise ValueError(f"{name} must be an integer >= {lo}, got {value!r}")
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, config=CONFIG)
 class ExperimentConfig:
     """Everything that determines one training run."""
 
-    experiment: str = "prediction"
+    experiment: Literal[SCENES] = "prediction"
     """Section 4.2 ``prediction`` or Section 4.3 ``tracking`` (or a benchmark scene:
     ``simple_tag``, ``simple_world_comm``)."""
-    method: str = "mptnce"
+    method: Literal[METHODS] = "mptnce"
     """``maddpg`` (PARL's) or ``mptnce`` (Eq. 7 and Eq. 9 on top of it)."""
-    seed: int = 0
+    seed: Count = 0
     """Seeds the env, the replay sampler, the network init and the Gumbel noise."""
-    episodes: int = EPISODES
+    episodes: PositiveCount = EPISODES
     """Training episodes (D5: Table 3's 'maximum training times' 25,000)."""
-    n_worlds: int = 1
+    n_worlds: PositiveCount = 1
     """Worlds stepped together; 1 is PARL's loop (learn rounds fall on PARL's exact steps)."""
     env: dict[str, Any] = field(default_factory=dict)
     """Overrides of the scene's config (``paper_env.config``; D6, D7, D16-D20)."""
@@ -47,44 +45,28 @@ class ExperimentConfig:
     """The learner (D1-D4, D8, D13-D15)."""
     mptnce: MPTNCEConfig = field(default_factory=MPTNCEConfig)
     """Eq. 7 / Eq. 9 coefficients and readings (D9-D11); ignored by ``maddpg``."""
-    window: int = WINDOW
+    window: PositiveCount = WINDOW
     """D21: curves are means over windows of this many episodes (PARL's STAT_RATE)."""
-    eval_every: int = 5000
+    eval_every: PositiveCount = 5000
     """Episodes between periodic evaluations of the greedy policy."""
-    eval_episodes: int = 100
+    eval_episodes: PositiveCount = 100
     """Episodes of each periodic evaluation."""
-    final_scenes: int = FINAL_SCENES
+    final_scenes: PositiveCount = FINAL_SCENES
     """D24: scenes of the final prediction-rate / tracking evaluation."""
-    checkpoint_every: int = 5000
+    checkpoint_every: PositiveCount = 5000
     """Episodes between checkpoints (a crash loses at most this much of one run)."""
-    quick: bool = False
+    quick: StrictBool = False
     """Marks a ``--quick`` smoke configuration: its numbers check the pipeline only."""
 
     def __post_init__(self) -> None:
-        if self.experiment not in SCENES:
-            raise ValueError(f"experiment must be one of {SCENES}, got {self.experiment!r}")
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-        _int("seed", self.seed, 0)
-        _int("episodes", self.episodes, 1)
-        _int("n_worlds", self.n_worlds, 1)
         if self.episodes % self.n_worlds:
             raise ValueError(
                 f"episodes ({self.episodes}) must be a multiple of n_worlds ({self.n_worlds})"
             )
-        for name in ("window", "eval_every", "eval_episodes", "final_scenes", "checkpoint_every"):
-            _int(name, getattr(self, name), 1)
-        if not isinstance(self.quick, bool):
-            raise ValueError(f"quick must be a bool, got {self.quick!r}")
-        if not isinstance(self.env, dict):
-            raise ValueError(
-                f"env must be a dict of scene overrides, got {type(self.env).__name__}"
-            )
-        make_config(self.experiment, self.env)  # validates the overrides now, not mid-run
-        if not isinstance(self.maddpg, MADDPGConfig):
-            raise ValueError("maddpg must be a MADDPGConfig")
-        if not isinstance(self.mptnce, MPTNCEConfig):
-            raise ValueError("mptnce must be an MPTNCEConfig")
+        try:  # validates the overrides now, not mid-run
+            make_config(self.experiment, self.env)
+        except ValidationError as err:
+            raise ValueError("; ".join(_clauses(err, "env."))) from None
 
     # ------------------------------------------------------------------------------
     def scene_config(self):
@@ -108,23 +90,33 @@ class ExperimentConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
-        if not isinstance(data, dict):
-            raise ValueError(f"ExperimentConfig expects a mapping, got {type(data).__name__}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown config field(s) {unknown}; allowed: {sorted(names)}")
-        kw = dict(data)
-        if isinstance(kw.get("maddpg"), dict):
-            kw["maddpg"] = MADDPGConfig.from_dict(kw["maddpg"])
-        if isinstance(kw.get("mptnce"), dict):
-            kw["mptnce"] = MPTNCEConfig.from_dict(kw["mptnce"])
-        return cls(**kw)
+        return TypeAdapter(cls).validate_python(data)
 
     def with_overrides(self, overrides: dict[str, Any]) -> ExperimentConfig:
         """A copy with nested overrides merged in (``{"maddpg": {"batch_size": 64}}``)."""
         base = dataclasses.asdict(self)
         return ExperimentConfig.from_dict(_merge(base, overrides))
+
+
+def explain(err: BaseException) -> str:
+    """A rejected config in one line, one clause per problem, each naming the field, what
+    it allows and the value given (pydantic's own report spans lines and links)."""
+    if not isinstance(err, ValidationError):
+        return str(err)
+    return f"invalid {err.title}: " + "; ".join(_clauses(err))
+
+
+def _clauses(err: ValidationError, prefix: str = "") -> list[str]:
+    out = []
+    for e in err.errors(include_url=False):
+        where = prefix + ".".join(str(part) for part in e["loc"])
+        if e["type"] == "unexpected_keyword_argument":
+            out.append(f"unknown field {where!r} (reproduce config --describe lists them)")
+        elif e["type"] == "value_error":
+            out.append(str(e["ctx"]["error"]))
+        else:
+            out.append(f"{where}: {e['msg'][0].lower()}{e['msg'][1:]}, got {e['input']!r}")
+    return out
 
 
 def _merge(base: dict, over: dict) -> dict:

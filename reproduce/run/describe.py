@@ -1,35 +1,24 @@
 """``reproduce config --describe``: every config field of a run, its default and its
-docstring (which names the D-ID of the reading it selects), read from the dataclasses'
-own source so that the code stays the one place they are written."""
+docstring (which names the D-ID of the reading it selects). The configs are pydantic
+dataclasses built with ``use_attribute_docstrings``, so the docstrings written under the
+fields are their descriptions and the code stays the one place they are written."""
 
 from __future__ import annotations
 
-import ast
 import dataclasses
-import inspect
 import textwrap
 from functools import cache
 
 
 @cache
 def field_docs(cls: type) -> dict[str, str]:
-    """``{field: docstring}`` of a dataclass and its bases (the string after each field)."""
+    """``{field: docstring}`` of a config class; a subclass that redeclares a field without
+    a docstring keeps its base's."""
     docs: dict[str, str] = {}
     for klass in reversed(cls.__mro__):
-        try:
-            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
-        except (OSError, TypeError):
-            continue
-        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-        for a, b in zip(body, body[1:], strict=False):
-            if (
-                isinstance(a, ast.AnnAssign)
-                and isinstance(a.target, ast.Name)
-                and isinstance(b, ast.Expr)
-                and isinstance(b.value, ast.Constant)
-                and isinstance(b.value.value, str)
-            ):
-                docs[a.target.id] = " ".join(b.value.value.split())
+        for name, info in getattr(klass, "__pydantic_fields__", {}).items():
+            if info.description:
+                docs[name] = " ".join(info.description.split())
     return docs
 
 

@@ -1,0 +1,33 @@
+"""Every committed run's ``config.json`` still loads and hashes to the ``config_hash`` it
+was trained under. A change to the config classes that altered a default, a type or the
+resolved form would orphan the finished runs: the pipeline would no longer recognise them
+and would train them again."""
+
+import json
+from pathlib import Path
+
+from reproduce.run.config import ExperimentConfig
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+
+
+def _same(stored, now, where, out):
+    if isinstance(stored, dict):
+        for key, value in stored.items():
+            _same(value, now.get(key), f"{where}.{key}", out)
+    elif stored != now:
+        out.append(f"{where}: stored {stored!r}, now {now!r}")
+
+
+def test_committed_run_configs_load_resolve_to_themselves_and_keep_their_hash():
+    files = sorted(RESULTS.rglob("config.json"))
+    assert len(files) >= 100, "the committed protocols, calibration and studies"
+    problems = []
+    for path in files:
+        stored = json.loads(path.read_text())
+        want = stored.pop("config_hash")
+        cfg = ExperimentConfig.from_dict(stored)
+        if cfg.hash() != want:
+            problems.append(f"{path}: hash {cfg.hash()}, stored {want}")
+        _same(stored, json.loads(json.dumps(cfg.to_dict())), str(path), problems)
+    assert not problems, "\n".join(problems[:10])
