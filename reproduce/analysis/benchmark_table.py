@@ -13,14 +13,7 @@ import pandas as pd
 
 from ..protocol import EXPERIMENTS
 from ..run.benchmark import SCENES, plan, root
-from ..run.runlog import (
-    RunLog,
-    atomic_write_bytes,
-    finished_runs,
-    is_finished,
-    load_run,
-    read_json,
-)
+from ..run.runlog import RunLog, atomic_write_bytes, finished_run, finished_runs
 from . import metrics, stats
 from .tables import (
     METHOD_LABEL,
@@ -191,11 +184,9 @@ def plan_runs(results: Path, **plan_args) -> tuple[list[RunLog], Path]:
     runs, out = [], root(results)
     for cfg, where in plan(results, **plan_args):
         out = where
-        folder = run_folder(where, cfg)
-        if is_finished(folder) and read_json(folder / "config.json").get("config_hash") == (
-            cfg.hash()
-        ):
-            runs.append(load_run(folder))
+        run = finished_run(run_folder(where, cfg), cfg.hash())
+        if run is not None:
+            runs.append(run)
     return runs, out
 
 

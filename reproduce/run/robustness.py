@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .runlog import RunLog, is_finished, load_run, read_json
+from .runlog import RunLog, finished_run
 
 SEEDS = (0, 1, 2, 3, 4)
 EXPERIMENTS = ("prediction", "tracking")
@@ -137,10 +137,7 @@ def reading_runs(
         for m in ("maddpg", "mptnce"):
             for s in seeds:
                 cfg, where = _config(results, reading, e, m, s, is_quick)
-                folder = run_folder(where, cfg)
-                if (
-                    is_finished(folder)
-                    and read_json(folder / "config.json").get("config_hash") == cfg.hash()
-                ):
-                    out.append(load_run(folder))
+                run = finished_run(run_folder(where, cfg), cfg.hash())
+                if run is not None:
+                    out.append(run)
     return out

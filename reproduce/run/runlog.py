@@ -172,6 +172,17 @@ def is_finished(folder: Path) -> bool:
     return m.exists() and read_json(m).get("status") == "finished"
 
 
+def finished_run(folder: Path, config_hash: str) -> RunLog | None:
+    """The run in ``folder`` if it finished under the config that hashes to
+    ``config_hash``; ``None`` if it is unfinished or holds another config's run."""
+    folder = Path(folder)
+    if is_finished(folder) and read_json(folder / "config.json").get("config_hash") == (
+        config_hash
+    ):
+        return load_run(folder)
+    return None
+
+
 def finished_runs(root: Path) -> list[RunLog]:
     """Every finished run under ``root`` (``runs/<experiment>/<method>/seed<k>``), sorted."""
     out = []
