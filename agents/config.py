@@ -19,7 +19,7 @@ import dataclasses
 from dataclasses import field
 from typing import Annotated, Any, Literal, Self, get_args
 
-from pydantic import ConfigDict, Field, Strict, StrictBool, TypeAdapter
+from pydantic import ConfigDict, Field, Strict, StrictBool, TypeAdapter, WrapValidator
 from pydantic.dataclasses import dataclass
 
 TargetForm = Literal["discounted", "literal", "joint_discounted"]
@@ -35,8 +35,16 @@ CLIP_MODES = get_args(ClipMode)
 TARGET_ACTIONS = get_args(TargetAction)
 UPDATE_ORDERS = get_args(UpdateOrder)
 
-# Strict scalars: no bool for a number, no string or 2.5 for an int; an int is a float.
-Real = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+
+def _keep_int(value: Any, as_float: Any) -> Any:
+    """An int given for a real is checked as a real but kept as given: the resolved config
+    is hashed, and runs written before these classes were pydantic's kept their ints."""
+    checked = as_float(value)
+    return value if type(value) is int else checked
+
+
+# Strict scalars: no bool or string for a number, no 2.5 for an int.
+Real = Annotated[float, Strict(), Field(allow_inf_nan=False), WrapValidator(_keep_int)]
 Positive = Annotated[Real, Field(gt=0)]
 Unit = Annotated[Real, Field(ge=0, le=1)]
 Beta = Annotated[Real, Field(ge=0, lt=1)]

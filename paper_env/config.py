@@ -15,7 +15,15 @@ import numbers
 from dataclasses import field
 from typing import Annotated, Any, ClassVar, Literal, get_args
 
-from pydantic import BeforeValidator, ConfigDict, Field, Strict, StrictBool, TypeAdapter
+from pydantic import (
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    StrictBool,
+    TypeAdapter,
+    WrapValidator,
+)
 from pydantic.dataclasses import dataclass
 
 Integrator = Literal["openai", "farama"]
@@ -52,8 +60,15 @@ def _plain_int(value: Any) -> Any:
     return value
 
 
-# Strict scalars: no bool for a number, no string or 2.5 for a count; an int is a float.
-Real = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+def _keep_int(value: Any, as_float: Any) -> Any:
+    """An int given for a real is checked as a real but kept as given: the resolved config
+    is hashed, and runs written before these classes were pydantic's kept their ints."""
+    checked = as_float(value)
+    return value if type(value) is int else checked
+
+
+# Strict scalars: no bool or string for a number, no 2.5 for a count.
+Real = Annotated[float, Strict(), Field(allow_inf_nan=False), WrapValidator(_keep_int)]
 Positive = Annotated[Real, Field(gt=0)]
 NonNegative = Annotated[Real, Field(ge=0)]
 Count = Annotated[int, BeforeValidator(_plain_int), Strict(), Field(ge=0)]

@@ -77,9 +77,10 @@ def test_cross_field_rule_names_both_fields() -> None:
         MADDPGConfig(learn_start=200, buffer_size=100)
 
 
-def test_an_int_is_a_valid_real_and_is_stored_as_float() -> None:
+def test_an_int_is_a_valid_real_and_is_kept_as_given() -> None:
     c = MADDPGConfig(gamma=1, optim=OptimConfig(adam_betas=[0, 0.5]))
-    assert c.gamma == 1.0 and isinstance(c.gamma, float) and c.optim.adam_betas == (0.0, 0.5)
+    assert c.gamma == 1 and type(c.gamma) is int and c.optim.adam_betas == (0, 0.5)
+    assert type(MADDPGConfig(gamma=np.float64(0.5)).gamma) is float
 
 
 def test_configs_are_frozen() -> None:

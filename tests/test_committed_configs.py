@@ -31,3 +31,14 @@ def test_committed_run_configs_load_resolve_to_themselves_and_keep_their_hash():
             problems.append(f"{path}: hash {cfg.hash()}, stored {want}")
         _same(stored, json.loads(json.dumps(cfg.to_dict())), str(path), problems)
     assert not problems, "\n".join(problems[:10])
+
+
+def test_ints_given_for_reals_hash_as_before_the_configs_were_pydantic():
+    """Hashes the pre-pydantic classes (ea170d6) gave: a folder trained there with ints for
+    reals (JSON ``--set env.accel=4``) resumes and is recognised here."""
+    given = ExperimentConfig().with_overrides({"env": {"half_extent": 2}, "mptnce": {"delta": 0}})
+    assert given.hash() == "3b75bcdb36f127e8"
+    env = {"accel": 4, "collision_bonus": 0, "mutation": {"growth": 3}}
+    assert ExperimentConfig(experiment="tracking", method="maddpg", env=env).hash() == (
+        "6b945109a3512fc8"
+    )

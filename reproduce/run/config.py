@@ -115,7 +115,8 @@ def _clauses(err: ValidationError, prefix: str = "") -> list[str]:
         elif e["type"] == "value_error":
             out.append(str(e["ctx"]["error"]))
         else:
-            out.append(f"{where}: {e['msg'][0].lower()}{e['msg'][1:]}, got {e['input']!r}")
+            said = f"{e['msg'][0].lower()}{e['msg'][1:]}, got {e['input']!r}"
+            out.append(f"{where}: {said}" if where else said)
     return out
 
 
