@@ -217,6 +217,20 @@ def test_malformed_config_is_rejected_before_training(overrides, message, tmp_pa
     assert not (tmp_path / "runs").exists()
 
 
+def test_an_unknown_field_is_named_with_the_fields_allowed_beside_it():
+    for data, allowed in [
+        ({"episode": 10}, "'episodes'"),
+        ({"maddpg": {"lr": 0.1}}, "'batch_size'"),
+        ({"maddpg": {"optim": {"betas": [0.9, 0.99]}}}, "'adam_betas'"),
+        ({"env": {"mutation": {"grow": 2}}, "experiment": "tracking"}, "'growth'"),
+        ({"env": {"max_cycle": 25}}, "'max_cycles'"),
+    ]:
+        with pytest.raises(ValueError) as err:
+            ExperimentConfig.from_dict(data)
+        said = explain(err.value)
+        assert "unknown field" in said and "allowed: [" in said and allowed in said, said
+
+
 def test_malformed_set_reports_the_field(tmp_path, capsys):
     rc = main(["train", "--experiment", "prediction", "--method", "maddpg", "--quick",
                "--set", "maddpg.batch_size=-3", "--results", str(tmp_path)])  # fmt: skip

@@ -111,13 +111,29 @@ def _clauses(err: ValidationError, prefix: str = "") -> list[str]:
     for e in err.errors(include_url=False):
         where = prefix + ".".join(str(part) for part in e["loc"])
         if e["type"] == "unexpected_keyword_argument":
-            out.append(f"unknown field {where!r} (reproduce config --describe lists them)")
+            allowed = _fields_beside(err.title, e["loc"])
+            out.append(f"unknown field {where!r}; allowed: {allowed}")
         elif e["type"] == "value_error":
             out.append(str(e["ctx"]["error"]))
         else:
             said = f"{e['msg'][0].lower()}{e['msg'][1:]}, got {e['input']!r}"
             out.append(f"{where}: {said}" if where else said)
     return out
+
+
+def _fields_beside(title: str, loc: tuple) -> list[str] | str:
+    """The fields of the config that ``loc``'s last part was given to, found from the
+    rejected class's name (pydantic's error title) down the nested configs."""
+    from paper_env.config import CONFIGS
+
+    roots = (ExperimentConfig, MADDPGConfig, MPTNCEConfig, *CONFIGS.values())
+    cls = {c.__name__: c for c in roots}.get(title)
+    for part in loc[:-1]:
+        info = getattr(cls, "__pydantic_fields__", {}).get(part)
+        cls = info.annotation if info is not None else None
+    if not dataclasses.is_dataclass(cls):
+        return "see reproduce config --describe"
+    return sorted(f.name for f in dataclasses.fields(cls))
 
 
 def _merge(base: dict, over: dict) -> dict:
