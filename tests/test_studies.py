@@ -128,3 +128,27 @@ def test_benchmark_rows_of_a_paper_scene_equal_its_protocol_tables():
             for col in ("maddpg_mean_lo", "mptnce_mean_hi", "our_pct", "our_pct_lo", "our_pct_hi"):
                 assert b[col] == row[col], (name, row["curve"], col)
             assert b["direction"] == row["direction"]
+
+
+def test_robustness_tally_counts_every_row_once():
+    """The tally rows under the robustness table: per reading, each verdict's count over
+    all 13 rows and over the five headline claims, with rows lacking runs as missing."""
+    from reproduce.analysis.robustness_table import HEADLINE, table_markdown, tally
+
+    claims = list(HEADLINE) + [f"table4 row {i}" for i in range(8)]
+    verdicts = ["reproduced", "not reproduced", "inconclusive", "missing"]
+    df = pd.DataFrame([
+        {"claim": c, "reading": name, "verdict": verdicts[(i + k) % 4], "value": 1.0,
+         "lo": 0.0, "hi": 2.0, "mptnce_seeds": 5, "maddpg_seeds": 5}
+        for k, name in enumerate(("default", "own-masked")) for i, c in enumerate(claims)
+    ])  # fmt: skip
+    t = tally(df, ("default", "own-masked")).set_index(["reading", "scope"])
+    assert t.loc[("default", "all")].to_dict() == {
+        "rows": 13, "reproduced": 4, "not reproduced": 3, "inconclusive": 3, "missing": 3
+    }  # fmt: skip
+    assert t.loc[("default", "headline")].to_dict() == {
+        "rows": 5, "reproduced": 2, "not reproduced": 1, "inconclusive": 1, "missing": 1
+    }  # fmt: skip
+    assert t.loc[("own-masked", "headline"), "reproduced"] == 1  # shifted by one verdict
+    md = table_markdown(df, ("default", "own-masked"))
+    assert "| **headline claims** | 2 of 5 reproduced (1 not, 1 inconclusive), 1 missing |" in md

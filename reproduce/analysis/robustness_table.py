@@ -57,6 +57,33 @@ def robustness_table(
     return pd.DataFrame(rows)
 
 
+HEADLINE = ("prediction rate > 90% (D24 default)", *(label for *_, label in ROWS))
+"""The paper's headline claims: the prediction rate and the four named Table 4 / 5 rows."""
+TALLIED = ("reproduced", "not reproduced", "inconclusive")
+
+
+def tally(df: pd.DataFrame, readings: Sequence[str] = NAMES) -> pd.DataFrame:
+    """Per reading, how many claims got each verdict: all 13 rows, and the headline five.
+    ``missing`` counts rows without their runs (and any other verdict), so a column's
+    counts always sum to its rows."""
+    out = []
+    for name in readings:
+        sel = df[df["reading"] == name]
+        for scope, rows in (("all", sel), ("headline", sel[sel["claim"].isin(HEADLINE)])):
+            counts = {v: int((rows["verdict"] == v).sum()) for v in TALLIED}
+            counts["missing"] = len(rows) - sum(counts.values())
+            out.append({"reading": name, "scope": scope, "rows": len(rows), **counts})
+    return pd.DataFrame(out)
+
+
+def _tally_cell(t: pd.DataFrame, name: str, scope: str) -> str:
+    r = t[(t["reading"] == name) & (t["scope"] == scope)].iloc[0]
+    cell = f"{r['reproduced']} of {r['rows']} reproduced ({r['not reproduced']} not, " + (
+        f"{r['inconclusive']} inconclusive)"
+    )
+    return cell + (f", {r['missing']} missing" if r["missing"] else "")
+
+
 def _cell(r: pd.Series, rate: bool) -> str:
     if not math.isfinite(float(r["value"])):
         return f"**{r['verdict']}** (NA)"
@@ -81,6 +108,9 @@ def table_markdown(
             cells.append(_cell(sel.iloc[0], claim.startswith("prediction rate")) if len(sel)
                          else "**missing**")  # fmt: skip
         rows.append(cells)
+    t = tally(df, readings)
+    for scope, label in (("headline", "**headline claims**"), ("all", "**all rows**")):
+        rows.append([label, *(_tally_cell(t, name, scope) for name in readings)])
     counts = []
     for name in readings:
         sel = df[df["reading"] == name]
