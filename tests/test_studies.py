@@ -85,6 +85,9 @@ def test_quick_studies_fill_every_cell(tmp_path):
     assert (df["mptnce_seeds"] == 3).all() and (df["maddpg_seeds"] == 3).all()
     md = (tmp_path / "robustness" / "quick" / "table.md").read_text()
     assert "SMOKE RUN" in md and "| table5 tracking detection |" in md
+    assert "| **headline claims** |" in md and "missing" not in md.split("**all rows**")[1]
+    assert (tmp_path / "robustness" / "quick" / "fig_robustness.png").stat().st_size > 0
+    assert set(df["table"]) == {"rate", "table4", "table5"}
 
     assert main(["benchmark", "train", "--jobs", "2", *args]) == 0
     assert main(["benchmark", "report", *args]) == 0
@@ -136,19 +139,22 @@ def test_robustness_tally_counts_every_row_once():
     from reproduce.analysis.robustness_table import HEADLINE, table_markdown, tally
 
     claims = list(HEADLINE) + [f"table4 row {i}" for i in range(8)]
-    verdicts = ["reproduced", "not reproduced", "inconclusive", "missing"]
+    verdicts = ["reproduced", "not reproduced", "inconclusive", "missing", "direction only"]
     df = pd.DataFrame([
-        {"claim": c, "reading": name, "verdict": verdicts[(i + k) % 4], "value": 1.0,
+        {"claim": c, "reading": name, "verdict": verdicts[(i + k) % 5], "value": 1.0,
          "lo": 0.0, "hi": 2.0, "mptnce_seeds": 5, "maddpg_seeds": 5}
         for k, name in enumerate(("default", "own-masked")) for i, c in enumerate(claims)
     ])  # fmt: skip
     t = tally(df, ("default", "own-masked")).set_index(["reading", "scope"])
     assert t.loc[("default", "all")].to_dict() == {
-        "rows": 13, "reproduced": 4, "not reproduced": 3, "inconclusive": 3, "missing": 3
+        "rows": 13, "reproduced": 3, "direction only": 2, "not reproduced": 3,
+        "inconclusive": 3, "missing": 2,
     }  # fmt: skip
     assert t.loc[("default", "headline")].to_dict() == {
-        "rows": 5, "reproduced": 2, "not reproduced": 1, "inconclusive": 1, "missing": 1
+        "rows": 5, "reproduced": 1, "direction only": 1, "not reproduced": 1,
+        "inconclusive": 1, "missing": 1,
     }  # fmt: skip
-    assert t.loc[("own-masked", "headline"), "reproduced"] == 1  # shifted by one verdict
+    assert t.loc[("own-masked", "all"), "reproduced"] == 2  # shifted by one verdict
     md = table_markdown(df, ("default", "own-masked"))
-    assert "| **headline claims** | 2 of 5 reproduced (1 not, 1 inconclusive), 1 missing |" in md
+    assert ("| **headline claims** | 1 of 5 reproduced (1 direction only, 1 not, 1 "
+            "inconclusive), 1 missing |") in md  # fmt: skip

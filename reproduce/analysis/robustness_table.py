@@ -7,12 +7,14 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from ..run.robustness import BY_NAME, EXPERIMENTS, NAMES, READINGS, SEEDS, reading_runs, root
 from ..run.runlog import atomic_write_bytes
 from .calibrated_report import ROWS
-from .tables import _csv_bytes, _md_table, prediction_table, seed_metrics, table4, table5
+from .figures import _save
+from .tables import VERDICTS, _csv_bytes, _md_table, prediction_table, seed_metrics, table4, table5
 
 
 def robustness_table(
@@ -22,7 +24,8 @@ def robustness_table(
     is_quick: bool = False,
 ) -> pd.DataFrame:
     """Long form: one row per (claim, reading) with the verdict, the % and its interval
-    (the prediction rate's row: the pooled rate and its interval), and the seeds."""
+    (the prediction rate's row: the pooled rate and its interval), the seeds, the row's
+    table / experiment / curve and the paper's % (NaN for the prediction rate)."""
     rows = []
     for name in readings:
         reading = BY_NAME[name]
@@ -43,6 +46,8 @@ def robustness_table(
             "hi": float("nan") if rate is None else rate["interval_hi"],
             "mptnce_seeds": n[("prediction", "mptnce")],
             "maddpg_seeds": n[("prediction", "maddpg")],
+            "table": "rate", "experiment": "prediction", "curve": "overall",
+            "paper_pct": float("nan"),
         })  # fmt: skip
         labels = {(t, e, c): label for t, e, c, label in ROWS}
         for table in ("table4", "table5"):
@@ -53,34 +58,33 @@ def robustness_table(
                     "claim": claim, "reading": name, "verdict": r["verdict"],
                     "value": r["our_pct"], "lo": r["our_pct_lo"], "hi": r["our_pct_hi"],
                     "mptnce_seeds": n[(e, "mptnce")], "maddpg_seeds": n[(e, "maddpg")],
+                    "table": table, "experiment": e, "curve": c, "paper_pct": r["paper_pct"],
                 })  # fmt: skip
     return pd.DataFrame(rows)
 
 
 HEADLINE = ("prediction rate > 90% (D24 default)", *(label for *_, label in ROWS))
 """The paper's headline claims: the prediction rate and the four named Table 4 / 5 rows."""
-TALLIED = ("reproduced", "not reproduced", "inconclusive")
+TALLIED = tuple(v for v in VERDICTS if v != "missing")
 
 
 def tally(df: pd.DataFrame, readings: Sequence[str] = NAMES) -> pd.DataFrame:
     """Per reading, how many claims got each verdict: all 13 rows, and the headline five.
-    ``missing`` counts rows without their runs (and any other verdict), so a column's
-    counts always sum to its rows."""
+    ``missing`` counts rows without their runs, so a column's counts sum to its rows."""
     out = []
     for name in readings:
         sel = df[df["reading"] == name]
         for scope, rows in (("all", sel), ("headline", sel[sel["claim"].isin(HEADLINE)])):
             counts = {v: int((rows["verdict"] == v).sum()) for v in TALLIED}
-            counts["missing"] = len(rows) - sum(counts.values())
+            counts["missing"] = len(rows) - sum(counts.values())  # missing, or no verdict
             out.append({"reading": name, "scope": scope, "rows": len(rows), **counts})
     return pd.DataFrame(out)
 
 
 def _tally_cell(t: pd.DataFrame, name: str, scope: str) -> str:
     r = t[(t["reading"] == name) & (t["scope"] == scope)].iloc[0]
-    cell = f"{r['reproduced']} of {r['rows']} reproduced ({r['not reproduced']} not, " + (
-        f"{r['inconclusive']} inconclusive)"
-    )
+    cell = (f"{r['reproduced']} of {r['rows']} reproduced ({r['direction only']} direction "
+            f"only, {r['not reproduced']} not, {r['inconclusive']} inconclusive)")  # fmt: skip
     return cell + (f", {r['missing']} missing" if r["missing"] else "")
 
 
@@ -152,4 +156,53 @@ def write(
     paths = [out / "table.csv", out / "table.md"]
     atomic_write_bytes(paths[0], _csv_bytes(df))
     atomic_write_bytes(paths[1], table_markdown(df, readings, seeds, is_quick).encode())
-    return paths
+    return paths + figure(df, out, readings)
+
+
+PANELS = (("table4", "prediction"), ("table4", "tracking"),
+          ("table5", "prediction"), ("table5", "tracking"))  # fmt: skip
+PANEL_TITLE = {"table4": "Table 4 (stable reward)", "table5": "Table 5 (stable time)"}
+CURVES = ("overall", "detection", "interference")
+
+
+def figure(df: pd.DataFrame, out_dir: Path, readings: Sequence[str] = NAMES) -> list[Path]:
+    """``fig_robustness.png/.pdf``: one panel per Table 4 / 5 experiment; per curve, each
+    reading's MPT-NCE vs MADDPG % with its 95% CI (the table's own numbers), the paper's %
+    as a black cross, and 0 (no difference) as a grey line. A reading without runs keeps
+    its slot and says so in the legend."""
+    import seaborn as sns
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    colors = dict(zip(readings, sns.color_palette("colorblind", len(readings)), strict=True))
+    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    axes = fig.subplots(2, 2)
+    step = len(readings) + 1
+    for ax, (table, e) in zip(axes.flat, PANELS, strict=True):
+        sel = df[(df["table"] == table) & (df["experiment"] == e)]
+        for ci, curve in enumerate(CURVES):
+            rows = sel[sel["curve"] == curve]
+            for ri, name in enumerate(readings):
+                r = rows[rows["reading"] == name]
+                if r.empty or not math.isfinite(float(r["value"].iloc[0])):
+                    continue
+                r = r.iloc[0]
+                y = ci * step + ri
+                ax.errorbar(r["value"], y, xerr=[[r["value"] - r["lo"]], [r["hi"] - r["value"]]],
+                            fmt="o", color=colors[name], capsize=2, ms=4)  # fmt: skip
+            if len(rows) and math.isfinite(float(rows["paper_pct"].iloc[0])):
+                ax.plot(rows["paper_pct"].iloc[0], ci * step + (len(readings) - 1) / 2, "x",
+                        color="black", ms=8, mew=2)  # fmt: skip
+        ax.axvline(0.0, color="grey", lw=0.8)
+        ax.set_yticks([ci * step + (len(readings) - 1) / 2 for ci in range(len(CURVES))])
+        ax.set_yticklabels(CURVES)
+        ax.invert_yaxis()
+        ax.set_title(f"{PANEL_TITLE[table]}: {e}")
+        ax.set_xlabel("MPT-NCE vs MADDPG, % (95% CI)")
+    handles = [Line2D([], [], color="black", marker="x", ls="", ms=8, mew=2, label="paper")]
+    for name in readings:
+        has = np.isfinite(df.loc[(df["reading"] == name) & (df["table"] != "rate"), "value"])
+        label = name if has.any() else f"{name} (no runs yet)"
+        handles.append(Line2D([], [], color=colors[name], marker="o", ls="", label=label))
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
+    return _save(fig, out_dir, "fig_robustness")

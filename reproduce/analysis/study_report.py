@@ -26,7 +26,13 @@ def study_sections(results_dir: Path) -> list[str]:
             "Is a verdict a property of one reading? MPT-NCE under the readings the paper "
             'allows (D9 with D15, D10, D11, a Table 3 variant; REPRODUCIBILITY.md, "The '
             'readings grid"), each against the same MADDPG runs, on the calibrated scenes. '
-            "From [robustness/table.md](robustness/table.md) (`reproduce robustness report`).",
+            "From [robustness/table.md](robustness/table.md) (`reproduce robustness report`)"
+            + (
+                "; every Table 4 / 5 row's % and CI per reading, beside the paper's: "
+                "[robustness/fig_robustness.png](robustness/fig_robustness.png)."
+                if (results_dir / "robustness" / "fig_robustness.png").exists()
+                else "."
+            ),
             *_body(rob),
         ]
     bench = results_dir / "benchmark" / "table.md"
