@@ -16,6 +16,8 @@ from .calibrated_report import ROWS
 from .figures import _save
 from .tables import VERDICTS, _csv_bytes, _md_table, prediction_table, seed_metrics, table4, table5
 
+RATE_CLAIM = "prediction rate > 90% (D24 default)"
+
 
 def robustness_table(
     results: Path,
@@ -39,7 +41,7 @@ def robustness_table(
         n = {(e, m): sum(r.experiment == e and r.method == m for r in runs)
              for e in EXPERIMENTS for m in ("maddpg", "mptnce")}  # fmt: skip
         rows.append({
-            "claim": "prediction rate > 90% (D24 default)", "reading": name,
+            "claim": RATE_CLAIM, "reading": name,
             "verdict": "missing" if rate is None else rate["verdict_over_90"],
             "value": float("nan") if rate is None else rate["pooled_rate"],
             "lo": float("nan") if rate is None else rate["interval_lo"],
@@ -63,7 +65,7 @@ def robustness_table(
     return pd.DataFrame(rows)
 
 
-HEADLINE = ("prediction rate > 90% (D24 default)", *(label for *_, label in ROWS))
+HEADLINE = (RATE_CLAIM, *(label for *_, label in ROWS))
 """The paper's headline claims: the prediction rate and the four named Table 4 / 5 rows."""
 TALLIED = tuple(v for v in VERDICTS if v != "missing")
 
@@ -109,7 +111,7 @@ def table_markdown(
         cells = [claim]
         for name in readings:
             sel = df[(df["claim"] == claim) & (df["reading"] == name)]
-            cells.append(_cell(sel.iloc[0], claim.startswith("prediction rate")) if len(sel)
+            cells.append(_cell(sel.iloc[0], claim == RATE_CLAIM) if len(sel)
                          else "**missing**")  # fmt: skip
         rows.append(cells)
     t = tally(df, readings)
@@ -177,7 +179,7 @@ def figure(df: pd.DataFrame, out_dir: Path, readings: Sequence[str] = NAMES) -> 
     colors = dict(zip(readings, sns.color_palette("colorblind", len(readings)), strict=True))
     fig = Figure(figsize=(11, 7.5), layout="constrained")
     axes = fig.subplots(2, 2)
-    step = len(readings) + 1
+    step, mid = len(readings) + 1, (len(readings) - 1) / 2  # a curve's slots; its centre
     for ax, (table, e) in zip(axes.flat, PANELS, strict=True):
         sel = df[(df["table"] == table) & (df["experiment"] == e)]
         for ci, curve in enumerate(CURVES):
@@ -191,10 +193,10 @@ def figure(df: pd.DataFrame, out_dir: Path, readings: Sequence[str] = NAMES) -> 
                 ax.errorbar(r["value"], y, xerr=[[r["value"] - r["lo"]], [r["hi"] - r["value"]]],
                             fmt="o", color=colors[name], capsize=2, ms=4)  # fmt: skip
             if len(rows) and math.isfinite(float(rows["paper_pct"].iloc[0])):
-                ax.plot(rows["paper_pct"].iloc[0], ci * step + (len(readings) - 1) / 2, "x",
+                ax.plot(rows["paper_pct"].iloc[0], ci * step + mid, "x",
                         color="black", ms=8, mew=2)  # fmt: skip
         ax.axvline(0.0, color="grey", lw=0.8)
-        ax.set_yticks([ci * step + (len(readings) - 1) / 2 for ci in range(len(CURVES))])
+        ax.set_yticks([ci * step + mid for ci in range(len(CURVES))])
         ax.set_yticklabels(CURVES)
         ax.invert_yaxis()
         ax.set_title(f"{PANEL_TITLE[table]}: {e}")
