@@ -8,6 +8,7 @@
     reproduce calibrate screen|train|status|table   # the scene calibration
     reproduce benchmark train|status|report         # MPE's simple_tag, simple_world_comm
     reproduce robustness train|status|report        # MPT-NCE's readings (D9-D11, Table 3)
+    reproduce stability report|table                # Table 5's stability rule (D30-D32)
     reproduce config --describe            # every config field, default and D-ID
     reproduce-all [--quick]                # all, then figures, tables and compare
 
@@ -187,6 +188,17 @@ def build_parser() -> argparse.ArgumentParser:
                        help="comma-separated subset of the "
                        + ("scenes: " + ",".join(choices) if choices else "readings"))  # fmt: skip
         _launcher_args(p)
+    p = sub.add_parser("stability", help="Table 5's stability rule: readings D30-D32 fitted "
+                       "on MADDPG (results/stability/)")  # fmt: skip
+    p.add_argument("step", choices=("report", "table"),
+                   help="report: the fit, selection, verdict grid and noise tables; table: "
+                        "Table 5 under the rule given by --set, printed")  # fmt: skip
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
+    p.add_argument("--scene", choices=("default", "calibrated"), default="default",
+                   help="table: whose runs (results/runs or results/calibrated/runs)")  # fmt: skip
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="table: a field of the rule, e.g. reference=range, entry=stays, "
+                        "stay_windows=5, smoothing=3 (default: D22)")  # fmt: skip
     p = sub.add_parser("config", help="every config field, its default and its reading (D-ID)")
     p.add_argument("--describe", action="store_true", help="print the fields (the default)")
     p.add_argument("--experiment", choices=SCENES, default="prediction",
@@ -274,6 +286,8 @@ def _dispatch(args) -> int:
             _check_results(args.results)
         return commands.study(args.command, args.step, args.results, args.jobs, args.quick,
                               args.seeds, only, args.launcher, args.address)  # fmt: skip
+    if args.command == "stability":
+        return commands.stability(args.step, args.results, args.scene, parse_set(args.set))
     if args.command in ("figures", "tables", "compare", "render"):
         return getattr(commands, args.command)(args.results)
     overrides = parse_set(args.set)

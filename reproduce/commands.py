@@ -161,6 +161,28 @@ def compare(results: Path) -> int:
     return 0
 
 
+def stability(step: str, results: Path, scene: str, fields: dict) -> int:
+    """``report``: results/stability/ (the fit and its verdicts); ``table``: Table 5 of one
+    scene reading under the rule ``fields`` (D30-D32), printed as markdown."""
+    from .analysis import stability_report
+
+    if step == "report":
+        for path in stability_report.write(results):
+            print(path)
+        return 0
+    from .analysis.stability import StabilityRule
+    from .analysis.stability_fit import scene_runs
+    from .analysis.tables import compare_markdown, seed_metrics, table5
+
+    rule = StabilityRule.from_dict(fields)
+    runs = scene_runs(results)[scene]
+    if not runs:
+        raise ValueError(f"--scene {scene}: no finished runs under {results}")
+    title = f"Table 5 under the stability rule `{rule.name}` ({scene} scene reading)"
+    print(compare_markdown(table5(seed_metrics(runs, rule=rule)), title, 0), end="")
+    return 0
+
+
 def render(results: Path) -> int:
     from .analysis.render_figures import render_paper_scenes
 

@@ -22,6 +22,7 @@ from ..protocol import EXPERIMENTS, FINAL_SCENES, PAPER_SCENES
 from ..run.runlog import RunLog, atomic_write_bytes
 from . import metrics, stats
 from .manifests import run_table
+from .stability import StabilityRule, stable_time
 
 METHODS = ("maddpg", "mptnce")
 METHOD_LABEL = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}
@@ -64,16 +65,23 @@ PREDICTION_RULES = (
 
 
 # ------------------------------------------------------------------------ per seed
-def seed_metrics(runs: Sequence[RunLog], window: int | None = None) -> pd.DataFrame:
+def seed_metrics(
+    runs: Sequence[RunLog], window: int | None = None, rule: StabilityRule | None = None
+) -> pd.DataFrame:
     """One row per (experiment, method, seed, curve): ``episodes``, ``window``,
-    ``stable_reward`` (D23), ``stable_time`` (D22) and ``reached_stable``.
+    ``stable_reward`` (D23), ``stable_time`` (D22, or the reading ``rule`` of D30-D32)
+    and ``reached_stable``.
 
     A curve that never becomes stable gets ``stable_time = episodes`` (censored: it was not
     stable within the training budget) and ``reached_stable = False``.
     """
     rows = []
     for run in runs:
-        for curve, m in metrics.run_metrics(run, window).items():
+        by_curve = metrics.run_metrics(run, window)
+        for curve, m in by_curve.items():
+            if rule is not None:
+                overall = by_curve["overall"]["means"]
+                m = {**m, "stable_time": stable_time(m["means"], overall, rule, m["window"])}
             reached = m["stable_time"] is not None
             rows.append(
                 {
