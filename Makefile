@@ -32,7 +32,7 @@ reproduce: $(STAMP)
 
 ## figures and tables from existing run data, no training
 ## (and, where the results folder holds them, the calibration, the calibrated protocol,
-## the benchmark and the robustness study)
+## the benchmark, the robustness study and the stability-rule fit)
 figures: $(STAMP)
 	$(VENV)/bin/reproduce figures --results $(RESULTS)
 	$(VENV)/bin/reproduce tables --results $(RESULTS)
@@ -44,13 +44,16 @@ figures: $(STAMP)
 		$(VENV)/bin/reproduce benchmark report --results $(RESULTS); fi
 	if [ -d $(RESULTS)/robustness ]; then \
 		$(VENV)/bin/reproduce robustness report --results $(RESULTS); fi
+	if [ -f $(RESULTS)/stability/PREREGISTRATION.md ]; then \
+		$(VENV)/bin/reproduce stability report --results $(RESULTS); fi
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
 
 ## regenerate from the committed run logs and fail if any table or the verdicts changed
 verify-results: figures
 	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md \
-		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness
+		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness \
+		$(RESULTS)/stability
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo

@@ -156,7 +156,7 @@ def grid_markdown(df: pd.DataFrame, fit: pd.DataFrame) -> str:
     header = ["scene reading", "rule", "MADDPG loss", *(f"{e} {c}" for e, c in ROWS)]
     rows = []
     for (scene, rule), sel in df.groupby(["scene", "rule"], sort=False):
-        loss = fit[(fit["scene"] == scene) & (fit["rule"] == rule)]["loss"].iloc[0]
+        loss = _loss(fit, scene, rule)
         mark = " (**selected**)" if bool(sel["selected"].iloc[0]) else ""
         cells = [scene, f"`{rule}`{mark}", _f(loss)]
         for e, c in ROWS:
@@ -198,7 +198,7 @@ def noise_markdown(noise: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def summary_lines(df: pd.DataFrame, chosen: dict) -> list[str]:
+def summary_lines(df: pd.DataFrame, fit: pd.DataFrame, chosen: dict) -> list[str]:
     """The results/README.md section's verdict sentences, computed from the grid."""
     out = []
     for scene, s in chosen.items():
@@ -211,30 +211,41 @@ def summary_lines(df: pd.DataFrame, chosen: dict) -> list[str]:
         out.append(f"- {scene} scene reading, selected rule `{s['name']}` ({status}, loss "
                    f"{_f(s['loss'])} episodes): " + "; ".join(cells) + ".")  # fmt: skip
     n_rules = df.groupby(["scene", "rule"]).ngroups
-    any_faster = False
-    for scene in chosen:
+    faster_any = []
+    for scene, s in chosen.items():
         parts = []
         for (e, c), label in HEADLINE.items():
             sel = df[(df["scene"] == scene) & (df["experiment"] == e) & (df["curve"] == c)]
             faster = sel[sel["lo"] > 0]
-            any_faster |= not faster.empty
-            names = ", ".join(f"`{r}`" for r in faster["rule"]) if len(faster) <= 4 else ""
-            parts.append(
-                f"{label}: faster (CI above 0) under {len(faster)} of {len(sel)} readings"
-                + (f" ({names})" if names else "")
-            )
+            faster_any += [(scene, rule) for rule in faster["rule"]]
+            part = f"{label}: faster (CI above 0) under {len(faster)} of {len(sel)} readings"
+            if len(faster):
+                losses = [_loss(fit, scene, rule) for rule in faster["rule"]]
+                names = ", ".join(f"`{r}`" for r in faster["rule"])
+                part += (f" ({names}; their MADDPG losses {_f(min(losses))}-{_f(max(losses))} "
+                         f"episodes, the selected reading's {_f(s['loss'])})")  # fmt: skip
+            parts.append(part)
         out.append(f"- {scene} scene reading, every reading of the rule: " + "; ".join(parts) + ".")
     out.append(
-        f"- So across all {n_rules} combinations of a rule reading and a scene reading, "
+        f"- So, across the {n_rules} combinations of a rule reading and a scene reading, "
         + (
-            "some reading of the stability rule does make MPT-NCE converge faster in a "
-            "headline convergence claim (listed above)."
-            if any_faster
+            f"{len(set(faster_any))} make MPT-NCE converge faster (CI above 0) in a headline "
+            "convergence claim (listed above); under each scene reading's selected rule, "
+            + (
+                "it does."
+                if any((sc, c["name"]) in set(faster_any) for sc, c in chosen.items())
+                else "it does not."
+            )
+            if faster_any
             else "no reading of the stability rule that the sentence allows makes MPT-NCE "
             "converge faster (CI above 0) in either headline convergence claim."
         )
     )
     return out
+
+
+def _loss(fit: pd.DataFrame, scene: str, rule: str) -> float:
+    return float(fit[(fit["scene"] == scene) & (fit["rule"] == rule)]["loss"].iloc[0])
 
 
 def write(results: Path, paper_dir: Path = PAPER_DIR) -> list[Path]:
@@ -255,7 +266,7 @@ def write(results: Path, paper_dir: Path = PAPER_DIR) -> list[Path]:
         "grid.md": grid_markdown(df, fit).encode(),
         "noise.csv": _csv_bytes(noise),
         "noise.md": noise_markdown(noise).encode(),
-        "summary.md": ("\n".join(summary_lines(df, chosen)) + "\n").encode(),
+        "summary.md": ("\n".join(summary_lines(df, fit, chosen)) + "\n").encode(),
     }
     for scene, s in chosen.items():
         rule = StabilityRule.from_dict(s["rule"])

@@ -35,6 +35,24 @@ def study_sections(results_dir: Path) -> list[str]:
             ),
             *_body(rob),
         ]
+    stab = results_dir / "stability" / "summary.md"
+    if stab.exists():
+        out += [
+            "",
+            "## Table 5's stability rule: the readings the paper's own MADDPG numbers allow",
+            "",
+            "D22 (a band of +-10% of a curve's own final value) cannot be met by a curve that "
+            "ends near zero, yet the paper's MADDPG settles such curves. 24 readings of the "
+            "rule's sentence (D30-D32) were fitted on our MADDPG's stable times against the "
+            "paper's six MADDPG rows of Table 5, pre-registered in "
+            "[stability/PREREGISTRATION.md](stability/PREREGISTRATION.md); every reading's "
+            "fit: [stability/fit.md](stability/fit.md); Table 5 under every reading x scene "
+            "reading: [stability/grid.md](stability/grid.md); the noise of our window means "
+            "against D22's band: [stability/noise.md](stability/noise.md). From "
+            "`reproduce stability report`:",
+            "",
+            *stab.read_text().splitlines(),
+        ]
     bench = results_dir / "benchmark" / "table.md"
     if bench.exists():
         fig = results_dir / "benchmark" / "fig_benchmark.png"
