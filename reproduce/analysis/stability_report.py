@@ -75,16 +75,24 @@ def noise_table(by_scene: dict[str, list[RunLog]], paper_dir: Path = PAPER_DIR) 
                 final = metrics.stable_reward(means)
                 se = float(np.std(x[-NOISE_TAIL:], ddof=1) / math.sqrt(window))
                 sd10 = float(np.std(means[-10:], ddof=1))
-                per.setdefault((run.experiment, curve), []).append((final, se, sd10))
+                # the same wobble at the paper's level: D22 on the curve shifted to end there
+                paper = float(t4[(run.experiment, curve)].maddpg)
+                t = metrics.stable_training_time(means - final + paper, window)
+                shifted = math.nan if t is None else float(t)
+                per.setdefault((run.experiment, curve), []).append((final, se, sd10, shifted))
         for e, c in ROWS:
-            vals = np.array(per.get((e, c), []), dtype=np.float64).reshape(-1, 3)
-            final, se, sd10 = vals.mean(axis=0) if len(vals) else (math.nan,) * 3
+            vals = np.array(per.get((e, c), []), dtype=np.float64).reshape(-1, 4)
+            final, se, sd10 = vals[:, :3].mean(axis=0) if len(vals) else (math.nan,) * 3
+            settled = vals[np.isfinite(vals[:, 3]), 3]
             paper = float(t4[(e, c)].maddpg)
             rows.append({
                 "scene": scene, "experiment": e, "curve": c, "seeds": len(vals),
                 "final": final, "d22_half_width": metrics.BAND * abs(final),
                 "window_mean_se": se, "sd_last10_windows": sd10,
                 "paper_final": paper, "paper_d22_half_width": metrics.BAND * abs(paper),
+                "shifted_never": int(len(vals) - settled.size),
+                "shifted_min": float(settled.min()) if settled.size else math.nan,
+                "shifted_max": float(settled.max()) if settled.size else math.nan,
             })  # fmt: skip
     return pd.DataFrame(rows)
 
@@ -178,12 +186,15 @@ def grid_markdown(df: pd.DataFrame, fit: pd.DataFrame) -> str:
 def noise_markdown(noise: pd.DataFrame) -> str:
     header = ["scene reading", "experiment", "curve", "seeds", "final value", "D22 band +-"]
     header += ["one window mean's s.e.", "sd of last 10 window means", "paper's final value"]
-    header += ["D22 band +- on the paper's value"]
+    header += ["D22 band +- on the paper's value", "shifted there: never stable (D22)"]
+    header += ["shifted there: stable at"]
     rows = [
         [r["scene"], r["experiment"], r["curve"], str(int(r["seeds"])), _f(r["final"], 2),
          _f(r["d22_half_width"], 2), _f(r["window_mean_se"], 2),
          _f(r["sd_last10_windows"], 2), _f(r["paper_final"], 2),
-         _f(r["paper_d22_half_width"], 2)]
+         _f(r["paper_d22_half_width"], 2), f"{int(r['shifted_never'])} of {int(r['seeds'])}",
+         "-" if not math.isfinite(r["shifted_min"])
+         else f"{_f(r['shifted_min'])}-{_f(r['shifted_max'])}"]
         for _, r in noise.iterrows()
     ]  # fmt: skip
     lines = [
@@ -191,7 +202,10 @@ def noise_markdown(noise: pd.DataFrame) -> str:
         "",
         "Our MADDPG runs, means over seeds. A window mean's sampling error is the sd of the "
         f"last {NOISE_TAIL:,} episode returns / sqrt(1000); a band narrower than about twice "
-        "that cannot hold ten windows in a row except by luck.",
+        "that cannot hold ten windows in a row except by luck. The last two columns move "
+        "each seed's curve, wobble and all, so that it ends at the paper's MADDPG value "
+        "(Table 4), and apply D22: what D22 would say of a curve like ours at the paper's "
+        "level.",
         "",
         _md_table(header, rows),
     ]
