@@ -8,7 +8,13 @@ OUT ?= out
 JOBS ?= 2
 RESULTS ?= results
 
-.PHONY: setup run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops docker-check clean
+# the PARL 2.2.1 / PaddlePaddle 2.6.2 environment (numpy<2, no torch) of the PARL
+# crosscheck and the fixture generator (tests/fixtures/parl/README.md); not part of setup
+PARL_VENV ?= .parl-venv
+PARL_PY := $(PARL_VENV)/bin/python
+PARL_STAMP := $(PARL_VENV)/.installed
+
+.PHONY: setup parl-venv run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops docker-check clean
 
 $(STAMP): pyproject.toml constraints.txt constraints-cuda.txt
 	$(PYTHON_BIN) -m venv $(VENV)
@@ -17,6 +23,22 @@ $(STAMP): pyproject.toml constraints.txt constraints-cuda.txt
 	touch $(STAMP)
 
 setup: $(STAMP)
+
+$(PARL_STAMP):
+	$(PYTHON_BIN) -m venv $(PARL_VENV)
+	$(PARL_PY) -m pip install paddlepaddle==2.6.2 "numpy<2"
+	$(PARL_PY) -m pip install --no-deps parl==2.2.1
+	$(PARL_PY) -m pip install termcolor six psutil scipy "protobuf==3.20.3" "setuptools<81" "numpy<2"
+	$(PARL_PY) -m pip install pyzmq cloudpickle grpcio pynvml  # `import parl` needs them (parl/remote)
+	$(PARL_PY) -m pip install gymnasium==1.4.0 pettingzoo==1.27.0 pydantic==2.14.3 "numpy<2"  # paper_env
+	$(PARL_PY) -c "import pathlib, sysconfig; pathlib.Path(sysconfig.get_paths()['purelib'], \
+		'mpt_nce_repo.pth').write_text('$(CURDIR)\n')"  # paper_env and reproduce/ importable
+	PARL_BACKEND=paddle $(PARL_PY) -c "import sys, reproduce.parl_crosscheck.driver; \
+		assert 'torch' not in sys.modules, 'torch imported'"
+	touch $(PARL_STAMP)
+
+## PARL 2.2.1 + PaddlePaddle 2.6.2 in $(PARL_VENV): the PARL crosscheck, the fixture generator
+parl-venv: $(PARL_STAMP)
 
 ## the main job: the whole protocol (2 experiments x 2 methods x 10 seeds, resumable),
 ## then every figure, table and verdict in $(RESULTS)/

@@ -9,6 +9,7 @@
     reproduce benchmark train|status|report         # MPE's simple_tag, simple_world_comm
     reproduce robustness train|status|report        # MPT-NCE's readings (D9-D11, Table 3)
     reproduce stability report|table                # Table 5's stability rule (D30-D32)
+    reproduce parl-crosscheck train|status # PARL 2.2.1's own MADDPG on simple_tag (.parl-venv)
     reproduce config --describe            # every config field, default and D-ID
     reproduce-all [--quick]                # all, then figures, tables and compare
 
@@ -199,6 +200,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="table: a field of the rule, e.g. reference=range, entry=stays, "
                         "stay_windows=5, smoothing=3 (default: D22)")  # fmt: skip
+    p = sub.add_parser("parl-crosscheck", help="PARL 2.2.1's own MADDPG on our simple_tag, "
+                       "run in .parl-venv (results/parl_crosscheck/)")  # fmt: skip
+    p.add_argument("step", choices=("train", "status"), help="train (skips finished seeds), status")
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
+    p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
+    p.add_argument("--seeds", type=parse_seeds, default=None, help="default 0-9")
+    p.add_argument("--episodes", type=_positive, default=None, help="default 25,000")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a driver setting, e.g. maddpg.learn_start=1000")  # fmt: skip
+    p.add_argument("--venv", type=Path, default=None, help="the PARL venv (default .parl-venv)")
     p = sub.add_parser("config", help="every config field, its default and its reading (D-ID)")
     p.add_argument("--describe", action="store_true", help="print the fields (the default)")
     p.add_argument("--experiment", choices=SCENES, default="prediction",
@@ -277,6 +288,12 @@ def _dispatch(args) -> int:
     if args.command == "calibrate":
         return commands.calibrate(args.step, args.results, args.jobs, args.launcher,
                                   args.address)  # fmt: skip
+    if args.command == "parl-crosscheck":
+        from .parl_crosscheck import launcher
+
+        if args.step == "train":
+            _check_results(args.results)
+        return launcher.dispatch(args)
     if args.command in ("benchmark", "robustness"):
         from .run import robustness
 

@@ -9,6 +9,9 @@ from pathlib import Path
 from reproduce.run.config import ExperimentConfig
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
+OTHER_TRAINERS = ("parl_crosscheck",)
+"""Run folders written by another trainer (PARL's own MADDPG), whose settings are not an
+``ExperimentConfig``: tests/test_parl_crosscheck.py checks their hashes."""
 
 
 def _same(stored, now, where, out):
@@ -20,7 +23,9 @@ def _same(stored, now, where, out):
 
 
 def test_committed_run_configs_load_resolve_to_themselves_and_keep_their_hash():
-    files = sorted(RESULTS.rglob("config.json"))
+    files = sorted(
+        p for p in RESULTS.rglob("config.json") if not set(p.parts) & set(OTHER_TRAINERS)
+    )
     assert len(files) >= 100, "the committed protocols, calibration and studies"
     problems = []
     for path in files:

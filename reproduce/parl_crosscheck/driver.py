@@ -1,0 +1,178 @@
+"""Train PARL 2.2.1's own ``parl.algorithms.MADDPG`` on our ``simple_tag`` (one run).
+
+Runs in ``.parl-venv`` (``make parl-venv``), one thread, from the repository root:
+
+    .parl-venv/bin/python -m reproduce.parl_crosscheck.driver --seed 0 --results results
+
+PARL's example loop (``examples/MADDPG/train.py``), one env stepped at a time: every agent
+acts with ``MAAgent.sample`` (the noisy Gumbel-softmax vector, executed as the continuous
+action, as in our runs), the env steps, every agent stores its transition, then every
+agent's ``learn(agents)`` runs, in index order. Where our loop and PARL 2.2.1's
+``train.py`` differ, this follows ours (``reproduce/run/loop.py``, ``agents/agent.py``):
+
+- ``learn`` is called after every env step, the episode's last (step 25) included, so the
+  call counter equals the env steps and a 25,000-episode run does (625,000 - 25,600) / 100
+  = 5,994 learn rounds, as ours;
+- D15 (``truncation_as_done: false``): the step-25 transition is stored with done = 0 and
+  its target bootstraps (PARL 2.2.1's PettingZoo wrapper sets done at step 25);
+- the env's RNG is seeded as our runs seed it (``SeedSequence([seed, 1])``), so both
+  trainers see the same scenes; ``random``, ``numpy`` (PARL's minibatch index) and
+  ``paddle.seed`` (initial weights, every Gumbel draw) are seeded with the seed.
+
+A finished run folder is skipped; an unfinished one (a crash) restarts from scratch.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "CPU_NUM"):
+    os.environ.setdefault(_var, "1")  # one thread, as our runs (torch_threads 1)
+os.environ.setdefault("PARL_BACKEND", "paddle")  # parl 2.2.1 otherwise looks for paddle.fluid
+
+import argparse  # noqa: E402
+import random  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import paddle  # noqa: E402
+import parl  # noqa: E402
+from gymnasium import spaces  # noqa: E402
+
+from paper_env import SceneParallelEnv  # noqa: E402
+
+from ..run.runlog import run_lock  # noqa: E402
+from . import runfolder, settings  # noqa: E402
+from .agent import MAAgent  # noqa: E402
+from .model import MAModel  # noqa: E402
+
+
+def build_agents(cfg: dict, obs_dims: list[int], act_dims: list[int]) -> list[MAAgent]:
+    """One model, ``MADDPG`` and ``MAAgent`` per agent, as ``train.py`` builds them."""
+    m = cfg["maddpg"]
+    # Discrete spaces: MADDPG takes the Gumbel-softmax branch (maddpg.py checks for `high`)
+    act_space = [spaces.Discrete(d) for d in act_dims]
+    critic_in_dim = sum(obs_dims) + sum(act_dims)
+    agents = []
+    for i in range(len(obs_dims)):
+        model = MAModel(obs_dims[i], act_dims[i], critic_in_dim, m["hidden"])
+        alg = parl.algorithms.MADDPG(
+            model,
+            agent_index=i,
+            act_space=act_space,
+            gamma=m["gamma"],
+            tau=m["tau"],
+            critic_lr=m["optim"]["critic_lr"],
+            actor_lr=m["optim"]["actor_lr"],
+        )
+        assert alg.continuous_actions is False
+        agents.append(
+            MAAgent(
+                alg,
+                agent_index=i,
+                obs_dim_n=list(obs_dims),
+                act_dim_n=list(act_dims),
+                batch_size=m["batch_size"],
+                memory_size=m["buffer_size"],
+                min_memory_size=m["learn_start"],
+                learn_every=m["learn_every"],
+            )
+        )
+    return agents
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002 -- PARL's ReplayMemory.make_index draws from it
+    paddle.seed(seed)
+
+
+def train(cfg: dict, label: str = "", progress_every: int = 1000) -> dict:
+    """The run's returns ``[episodes, agents]``, agent names, learn rounds and env steps."""
+    paddle.set_device("cpu")
+    seed_everything(cfg["seed"])
+    env = SceneParallelEnv(settings.EXPERIMENT, config=cfg["env"])
+    names = list(env.possible_agents)
+    obs_dims = [env.observation_space(n).shape[0] for n in names]
+    act_dims = [env.action_space(n).shape[0] for n in names]
+    agents = build_agents(cfg, obs_dims, act_dims)
+    as_done = cfg["maddpg"]["truncation_as_done"]
+    episodes = cfg["episodes"]
+    returns = np.zeros((episodes, len(names)))
+    env_steps = learn_rounds = 0
+    loads = []  # the machine's 1-minute load average every 1,000 episodes: wall times
+    t0 = time.time()
+    for episode in range(episodes):
+        seed = settings.env_seed(cfg["seed"]) if episode == 0 else None
+        obs_n, _ = env.reset(seed=seed)
+        total = np.zeros(len(names))
+        while env.agents:
+            action_n = [agent.sample(obs_n[n]) for agent, n in zip(agents, names, strict=True)]
+            actions = dict(zip(names, action_n, strict=True))
+            next_obs_n, rew_n, term_n, trunc_n, _ = env.step(actions)
+            for i, (agent, n) in enumerate(zip(agents, names, strict=True)):
+                done = term_n[n] or (as_done and trunc_n[n])
+                agent.add_experience(obs_n[n], action_n[i], rew_n[n], next_obs_n[n], done)
+            total += [rew_n[n] for n in names]
+            obs_n = next_obs_n
+            env_steps += 1
+            updated = [agent.learn(agents) is not None for agent in agents]  # index order
+            learn_rounds += updated[0]
+        returns[episode] = total
+        done_eps = episode + 1
+        if done_eps % 1000 == 0 and hasattr(os, "getloadavg"):
+            loads.append(os.getloadavg()[0])
+        if progress_every and done_eps % progress_every == 0 and done_eps < episodes:
+            rate = done_eps / max(time.time() - t0, 1e-9)
+            print(f"{label}: episode {done_eps:,}/{episodes:,} ({100 * done_eps // episodes}%), "
+                  f"{rate:.1f} episodes/s, ETA {(episodes - done_eps) / rate / 60:.1f} min",
+                  file=sys.stderr, flush=True)  # fmt: skip
+    load = round(float(np.mean(loads)), 2) if loads else None
+    return {"returns": returns, "names": names, "learn_rounds": int(learn_rounds),
+            "env_steps": env_steps, "load_avg_1min": load}  # fmt: skip
+
+
+def run(seed: int, results: Path, overrides: dict | None = None) -> tuple[Path, str]:
+    """Train (or skip) one run; returns its folder and ``trained`` or ``skipped``."""
+    cfg = settings.resolve(seed, overrides)
+    folder = settings.run_folder(results, seed)
+    if settings.read_state(folder, cfg) == "finished":
+        return folder, "skipped"
+    with run_lock(folder):
+        if settings.read_state(folder, cfg) == "finished":
+            return folder, "skipped"
+        prov = runfolder.start(folder, cfg)
+        started = time.time()
+        label = f"{settings.EXPERIMENT}/{settings.FOLDER_METHOD}/seed{seed}"
+        out = train(cfg, label)
+        runfolder.finish(folder, cfg, prov, out["returns"], out["names"],
+                         time.time() - started, out["learn_rounds"], out["env_steps"],
+                         out["load_avg_1min"])  # fmt: skip
+    return folder, "trained"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="reproduce.parl_crosscheck.driver", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--results", type=Path, default=Path("results"))
+    p.add_argument("--episodes", type=int, default=None, help="default 25,000")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a setting, e.g. maddpg.learn_start=1000")  # fmt: skip
+    args = p.parse_args(argv)
+    try:
+        overrides = settings.parse_set(args.set)
+        if args.episodes is not None:
+            overrides["episodes"] = args.episodes
+        folder, what = run(args.seed, args.results, overrides)
+    except (ValueError, RuntimeError, OSError) as err:
+        print(f"parl driver: error: {err}", file=sys.stderr)
+        return 2
+    print(f"{what} {folder}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

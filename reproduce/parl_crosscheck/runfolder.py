@@ -1,0 +1,149 @@
+"""The PARL run's folder in our run format (``reproduce/run/runlog.py``): ``config.json``,
+``returns.npz``, ``manifest.json``, each written atomically with runlog's torch-free
+helpers. The manifest's provenance follows ``reproduce/run/train.py``'s (commit and dirty
+flag of the checkout without ``results/``, versions, hardware), without importing torch."""
+
+from __future__ import annotations
+
+import functools
+import os
+import platform
+import subprocess
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from ..run.runlog import atomic_write_json, save_returns, teams_of
+
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The checkout this code was loaded from (its commit is the run's provenance)."""
+
+
+def utc_now() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _git(*args: str) -> str:
+    try:
+        out = subprocess.run(
+            ["git", *args], capture_output=True, text=True, timeout=10, cwd=CHECKOUT
+        )
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+@functools.cache
+def code_identity() -> tuple[str, bool | None]:
+    """(commit, dirty) as ``reproduce.run.train.code_identity`` takes them."""
+    if os.environ.get("REPRODUCE_COMMIT"):
+        dirty = {"true": True, "false": False}.get(os.environ.get("REPRODUCE_DIRTY", ""))
+        return os.environ["REPRODUCE_COMMIT"], dirty
+    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
+    return _git("rev-parse", "HEAD"), bool(status)
+
+
+def versions() -> dict:
+    import paddle
+    import parl
+    import pettingzoo
+
+    return {
+        "python": platform.python_version(),
+        "paddle": paddle.__version__,
+        "parl": parl.__version__,
+        "numpy": np.__version__,
+        "pettingzoo": pettingzoo.__version__,
+    }
+
+
+def _hardware() -> dict:
+    threads = os.environ.get("OMP_NUM_THREADS")
+    return {
+        "machine": platform.machine(),
+        "processor": platform.processor() or _cpu_model(),
+        "cpus": os.cpu_count(),
+        "omp_threads": int(threads) if threads and threads.isdigit() else None,
+        "device": "cpu",
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return ""
+
+
+def command() -> str:
+    """This process's command line, paths under the checkout written relative to it."""
+
+    def rel(arg: str) -> str:
+        if os.path.isabs(arg):
+            r = os.path.relpath(arg, CHECKOUT)
+            return arg if r.startswith("..") else r
+        return arg
+
+    exe = rel(sys.executable)
+    argv = list(sys.argv)
+    if argv and argv[0].endswith("driver.py"):  # python -m reproduce.parl_crosscheck.driver
+        argv = ["-m", "reproduce.parl_crosscheck.driver"] + argv[1:]
+    return " ".join([exe, *(rel(a) for a in argv)])
+
+
+def start(folder: Path, cfg: dict) -> dict:
+    """Write ``config.json``; returns the provenance of the start."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in ("returns.npz", "manifest.json"):  # an unfinished run restarts from scratch
+        if (folder / stale).exists():
+            (folder / stale).unlink()
+    atomic_write_json(folder / "config.json", cfg)
+    commit, dirty = code_identity()
+    return {"utc": utc_now(), "commit": commit, "dirty": dirty}
+
+
+def finish(
+    folder: Path,
+    cfg: dict,
+    start_prov: dict,
+    returns: np.ndarray,
+    agent_names: list[str],
+    wall_s: float,
+    learn_rounds: int,
+    env_steps: int,
+    load_avg: float | None = None,
+) -> None:
+    """``returns.npz`` then ``manifest.json`` (written last: it marks the run finished).
+    ``load_avg``: the machine's mean 1-minute load average while it trained (2 runs side by
+    side on 2 cores read about 2; more means something else shared the cores)."""
+    save_returns(folder, np.asarray(returns, np.float32), agent_names, teams_of(agent_names))
+    commit, dirty = code_identity()
+    atomic_write_json(
+        folder / "manifest.json",
+        {
+            "status": "finished",
+            "experiment": cfg["experiment"],
+            "method": cfg["method"],
+            "seed": cfg["seed"],
+            "config_hash": cfg["config_hash"],
+            "episodes": cfg["episodes"],
+            "learn_rounds": learn_rounds,
+            "env_steps": env_steps,
+            "wall_time_s": round(wall_s, 1),
+            "command": command(),
+            "commit": start_prov["commit"],
+            "dirty": start_prov["dirty"],
+            "versions": versions(),
+            "hardware": {**_hardware(), "load_avg_1min": load_avg},
+            "finished_commit": commit,
+            "finished_dirty": dirty,
+            "started_utc": start_prov["utc"],
+            "finished_utc": utc_now(),
+            "resumes": 0,
+        },
+    )

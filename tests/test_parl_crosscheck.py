@@ -1,0 +1,192 @@
+"""The PARL crosscheck driver (``reproduce/parl_crosscheck/``, issue 23): PARL 2.2.1's own
+MADDPG on our ``simple_tag``, writing our run folder. The end-to-end test needs the PARL
+environment (``make parl-venv``) and is skipped, with that reason, where it is absent."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from reproduce.analysis.metrics import run_metrics
+from reproduce.cli import main
+from reproduce.parl_crosscheck import launcher, settings
+from reproduce.run.runlog import load_run
+
+ROOT = Path(__file__).resolve().parents[1]
+PARL_PY = ROOT / ".parl-venv" / "bin" / "python"
+BENCHMARK_SEED0 = ROOT / "results/benchmark/runs/simple_tag/maddpg/seed0/config.json"
+
+# a short run on which learn rounds happen: 100 episodes = 2,500 steps, warm after 500,
+# rounds at steps 600, 700, ..., 2,500
+EPISODES, WINDOW, LEARN_START, BATCH = 100, 10, 500, 256
+ROUNDS = (EPISODES * 25 - (LEARN_START // 100 + 1) * 100) // 100 + 1
+SETS = [
+    f"episodes={EPISODES}",
+    f"window={WINDOW}",
+    f"maddpg.learn_start={LEARN_START}",
+    f"maddpg.batch_size={BATCH}",
+]
+
+
+def test_defaults_are_parls_and_the_scene_is_our_benchmarks():
+    cfg = settings.resolve(3)
+    m = cfg["maddpg"]
+    assert (cfg["method"], cfg["experiment"], cfg["seed"]) == ("parl_maddpg", "simple_tag", 3)
+    assert (cfg["episodes"], cfg["window"]) == (25000, 1000)
+    assert (m["gamma"], m["tau"], m["optim"]) == (0.95, 0.01, {"actor_lr": 0.01, "critic_lr": 0.01})
+    assert (m["batch_size"], m["buffer_size"], m["learn_every"]) == (1024, 100000, 100)
+    assert m["learn_start"] == 25 * m["batch_size"] and m["truncation_as_done"] is False
+    ours = json.loads(BENCHMARK_SEED0.read_text())
+    assert cfg["env"] == ours["env"]
+    assert (cfg["episodes"] * 25 - m["learn_start"]) // m["learn_every"] == 5994
+    manifest = json.loads(BENCHMARK_SEED0.with_name("manifest.json").read_text())
+    assert manifest["learn_rounds"] == 5994
+
+
+def test_the_driver_sees_the_scenes_our_trainer_sees():
+    """``SceneParallelEnv.reset(seed=settings.env_seed(k))`` then unseeded resets give the
+    episodes of our trainer's ``VectorEnv`` (``reproduce/run/train.py`` seeds its RNG so)."""
+    from paper_env import SceneParallelEnv, VectorEnv
+
+    cfg = settings.resolve(3)
+    ours = VectorEnv("simple_tag", n_worlds=1, config=cfg["env"])
+    ours.rng = np.random.default_rng(np.random.SeedSequence([3, 1]))
+    parl = SceneParallelEnv("simple_tag", config=cfg["env"])
+    act = np.full((1, 4, 5), 0.2, np.float32)
+    for episode in range(3):
+        a = ours.reset()
+        b, _ = parl.reset(seed=settings.env_seed(3) if episode == 0 else None)
+        for i, n in enumerate(parl.possible_agents):
+            np.testing.assert_array_equal(a[i][0], b[n])
+        for _ in range(25):
+            ours.step(act)
+            parl.step({n: act[0, i] for i, n in enumerate(parl.possible_agents)})
+
+
+def test_settings_reject_unknown_fixed_and_mistyped_overrides():
+    changed = settings.resolve(0, {"maddpg": {"learn_start": 7}})
+    assert changed["config_hash"] != settings.resolve(0)["config_hash"]
+    for bad, said in [
+        ({"maddpg": {"lr": 0.1}}, "unknown setting 'maddpg.lr'"),
+        ({"method": "maddpg"}, "fixed by the driver"),
+        ({"maddpg": {"update_order": "simultaneous"}}, "fixed by the driver"),
+        ({"maddpg": {"batch_size": "big"}}, "maddpg.batch_size must be int"),
+        ({"episodes": 0}, "episodes must be a positive integer"),
+    ]:
+        with pytest.raises(ValueError, match=said):
+            settings.resolve(0, bad)
+
+
+def test_committed_parl_runs_resolve_to_their_config_and_hash():
+    """The PARL side of ``test_committed_configs.py`` (whose ``ExperimentConfig`` cannot read
+    a ``parl_maddpg`` config): every committed PARL run is the default driver's."""
+    files = sorted((ROOT / "results/parl_crosscheck/runs").glob("*/*/seed*/config.json"))
+    for path in files:
+        stored = json.loads(path.read_text())
+        assert settings.config_hash(stored) == stored["config_hash"], path
+        assert settings.resolve(stored["seed"]) == stored, path
+
+
+def test_another_configs_folder_is_refused(tmp_path):
+    folder = settings.run_folder(tmp_path, 0)
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"config_hash": "0" * 16}))
+    with pytest.raises(ValueError, match="holds a run with config"):
+        settings.read_state(folder, settings.resolve(0))
+
+
+def test_the_driver_side_imports_no_torch():
+    code = (
+        "import sys; import paper_env, reproduce.run.runlog, reproduce.parl_crosscheck.settings, "
+        "reproduce.parl_crosscheck.runfolder, reproduce.parl_crosscheck.launcher; "
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('torch', 'agents')]; "
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+    for name in ("driver", "model", "agent"):  # need paddle: read, not imported here
+        text = (ROOT / "reproduce/parl_crosscheck" / f"{name}.py").read_text()
+        assert "import torch" not in text and "from agents" not in text
+        assert "reproduce.run.train" not in text and "..run.train" not in text
+
+
+def test_launcher_refuses_a_missing_venv_naming_make_parl_venv(tmp_path, capsys):
+    missing = tmp_path / "no-venv"
+    rc = main(["parl-crosscheck", "train", "--venv", str(missing), "--results", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "make parl-venv" in err and str(missing) in err
+    assert not (tmp_path / "parl_crosscheck").exists()
+
+
+# ------------------------------------------------------------------ needs .parl-venv
+def _need_parl() -> Path:
+    if not PARL_PY.exists():
+        pytest.skip(f"the PARL environment {PARL_PY.parent.parent} is absent: run `make parl-venv`")
+    probe = "import importlib.util as u, sys; sys.exit(not all(u.find_spec(m) for m in " \
+            "('paddle', 'parl', 'paper_env', 'reproduce.parl_crosscheck')))"  # fmt: skip
+    if subprocess.run([str(PARL_PY), "-c", probe], cwd=ROOT).returncode:
+        pytest.skip("paddle, parl or paper_env not importable in .parl-venv: run `make parl-venv`")
+    return PARL_PY
+
+
+def _driver(py: Path, results: Path) -> subprocess.Popen:
+    cmd = launcher.command(py, 0, results, SETS)
+    env = {**os.environ, **launcher.THREAD_ENV}
+    return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)  # fmt: skip
+
+
+def test_parl_driver_and_our_trainer_write_the_same_kind_of_run(tmp_path, capsys):
+    py = _need_parl()
+    a, b = tmp_path / "parl_a", tmp_path / "parl_b"
+    procs = [_driver(py, a), _driver(py, b)]  # the same seed twice, side by side
+
+    from reproduce.run.benchmark import ENV
+    from reproduce.run.config import ExperimentConfig
+    from reproduce.run.train import train
+
+    ours_cfg = ExperimentConfig(experiment="simple_tag", method="maddpg", seed=0, env=dict(ENV))
+    ours_cfg = ours_cfg.with_overrides({
+        "episodes": EPISODES, "window": WINDOW, "final_scenes": 1, "eval_every": 10**6,
+        "checkpoint_every": 10**6, "maddpg": {"learn_start": LEARN_START, "batch_size": BATCH},
+    })  # fmt: skip
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as our runs (torch_threads 1), beside the two drivers
+    try:
+        ours = load_run(train(ours_cfg, tmp_path / "ours", progress=False))
+    finally:
+        torch.set_num_threads(threads)
+
+    for p in procs:
+        out, _ = p.communicate(timeout=300)
+        assert p.returncode == 0, out
+    runs = [load_run(settings.run_folder(r, 0)) for r in (a, b)]
+    np.testing.assert_array_equal(runs[0].returns, runs[1].returns)  # deterministic
+    parl = runs[0]
+    assert parl.method == "parl_maddpg" and parl.experiment == "simple_tag"
+    assert parl.agent_names == ours.agent_names and parl.teams == ours.teams
+    assert parl.returns.shape == ours.returns.shape == (EPISODES, 4)
+    assert parl.returns.dtype == np.float32
+    manifests = [json.loads((r.folder / "manifest.json").read_text()) for r in (parl, ours)]
+    assert manifests[0]["learn_rounds"] == manifests[1]["learn_rounds"] == ROUNDS
+    assert manifests[0]["env_steps"] == manifests[1]["env_steps"] == EPISODES * 25
+    m = manifests[0]
+    assert m["status"] == "finished" and m["versions"]["paddle"] == "2.6.2"
+    assert m["versions"]["parl"] == "2.2.1" and m["hardware"]["omp_threads"] == 1
+    assert m["command"].startswith(".parl-venv/bin/python -m reproduce.parl_crosscheck.driver")
+    for run in (parl, ours):
+        metrics = run_metrics(run)
+        assert set(metrics) == {"overall", "detection", "interference"}
+        assert all(v["window"] == WINDOW and v["episodes"] == EPISODES for v in metrics.values())
+    # a finished folder is skipped by the launcher, without starting the driver
+    before = (a / "parl_crosscheck/runs/simple_tag/parl/seed0/manifest.json").read_bytes()
+    assert launcher.train(a, [0], 1, SETS, venv=py.parent.parent) == 0
+    assert (parl.folder / "manifest.json").read_bytes() == before
+    assert "seed 0: finished, skipped" in capsys.readouterr().out
