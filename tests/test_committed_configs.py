@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 
 from reproduce.run.config import ExperimentConfig
+from reproduce.run.env_run import FOLDER as ENV_RUNS
+from reproduce.run.env_run import EnvRunConfig
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 OTHER_TRAINERS = ("parl_crosscheck",)
@@ -31,7 +33,8 @@ def test_committed_run_configs_load_resolve_to_themselves_and_keep_their_hash():
     for path in files:
         stored = json.loads(path.read_text())
         want = stored.pop("config_hash")
-        cfg = ExperimentConfig.from_dict(stored)
+        # runs on a PettingZoo env (reproduce train --env) have their own config class
+        cfg = (EnvRunConfig if ENV_RUNS in path.parts else ExperimentConfig).from_dict(stored)
         if cfg.hash() != want:
             problems.append(f"{path}: hash {cfg.hash()}, stored {want}")
         _same(stored, json.loads(json.dumps(cfg.to_dict())), str(path), problems)

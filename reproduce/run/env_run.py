@@ -1,0 +1,283 @@
+"""MADDPG or MPT-NCE on any PettingZoo ``ParallelEnv``: ``reproduce train --env MODULE:FACTORY``.
+
+    reproduce train --env mpe2.simple_spread_v3:parallel_env --method maddpg --seed 0
+    reproduce train --env mpe2.simple_spread_v3:parallel_env --method mptnce --quick \\
+        --set env.continuous_actions=true --set env.N=4
+
+``--set env.KEY=VALUE`` are the factory's keyword arguments; every other ``--set`` is a
+field of ``EnvRunConfig`` (the learner's PARL settings by default, the protocol's episode
+budget, windows, evaluations and checkpoints). The env is wrapped by ``any_env.py``
+(which spaces it takes and how).
+
+A run lives in ``<results>/env_runs/<MODULE>.<FACTORY>/<method>/seed<k>/`` with the files
+of a paper run (``runlog.py``): config and hash, manifest (plus ``env_package``: the env
+module's distribution and version), ``returns.npz``, ``learn.npz``, ``eval.json``, the
+actors at mid-training and at the end, the final learner; it checkpoints, resumes bit for
+bit, is skipped when finished and refused under another config, as ``train.py``'s runs.
+
+Teams. ``returns.npz``'s ``teams`` follow ``runlog.teams_of`` (agents named ``adversary*``
+/ ``leadadversary*`` / ``detector*`` are ``detection``, all others ``interference``), so
+``reproduce.analysis`` reads these runs as it reads the paper's; the curves of an env's own
+teams are one per agent-name prefix (the name without a trailing ``_<k>``: ``agent_0`` ->
+``agent``, ``speaker_0`` -> ``speaker``), computed from ``agent_names`` (``prefix_of``).
+Evaluation (every ``eval_every`` episodes and at the end) runs the greedy policy on
+episodes seeded from ``seed + 10,000,019`` and records the mean returns: overall, per
+``teams_of`` team, per prefix.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import re
+import time
+from dataclasses import field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from pydantic import StrictBool, TypeAdapter
+from pydantic.dataclasses import dataclass
+
+from agents.config import CONFIG, Count, MADDPGConfig, MPTNCEConfig, PositiveCount
+
+from ..protocol import EPISODES, FINAL_SCENES, METHODS, WINDOW
+from . import tensorboard_log
+from .any_env import SPEC, ParallelVectorEnv
+from .config import _merge
+from .evaluate import EVAL_SEED_OFFSET
+from .loop import env_actions, run_episode
+from .runlog import TEAMS, RunState, run_lock, teams_of
+from .train import (
+    LEARN_COLUMNS,
+    _bar,
+    _crossed,
+    _finish,
+    _half,
+    _learn_row,
+    _Lines,
+    _save_policy,
+    make_agent,
+    prepare,
+    provenance,
+)
+
+FOLDER = "env_runs"
+
+
+@dataclass(frozen=True, config=CONFIG)
+class EnvRunConfig:
+    """Everything that determines one run on a PettingZoo env."""
+
+    experiment: str
+    """The env's factory, ``MODULE:FACTORY`` (``--env``)."""
+    method: Literal[METHODS] = "mptnce"
+    """``maddpg`` (PARL's) or ``mptnce`` (Eq. 7 and Eq. 9 on top of it)."""
+    seed: Count = 0
+    """Seeds the env's episodes, the replay sampler, the network init and the Gumbel noise."""
+    episodes: PositiveCount = EPISODES
+    """Training episodes (the protocol's 25,000)."""
+    env: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of the factory (``--set env.KEY=VALUE``)."""
+    max_cycles: PositiveCount | None = None
+    """Steps per episode; None: the env's own ``max_cycles`` attribute (MPE's 25)."""
+    maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
+    """The learner (PARL's MADDPG settings)."""
+    mptnce: MPTNCEConfig = field(default_factory=MPTNCEConfig)
+    """Eq. 7 / Eq. 9 coefficients and readings; ignored by ``maddpg``."""
+    window: PositiveCount = WINDOW
+    """Curves are means over windows of this many episodes (PARL's STAT_RATE)."""
+    eval_every: PositiveCount = 5000
+    """Episodes between periodic evaluations of the greedy policy."""
+    eval_episodes: PositiveCount = 100
+    """Episodes of each periodic evaluation."""
+    final_scenes: PositiveCount = FINAL_SCENES
+    """Episodes of the final evaluation."""
+    checkpoint_every: PositiveCount = 5000
+    """Episodes between checkpoints (a crash loses at most this much of one run)."""
+    quick: StrictBool = False
+    """Marks a ``--quick`` smoke configuration: its numbers check the pipeline only."""
+
+    def __post_init__(self) -> None:
+        if not SPEC.match(self.experiment):
+            raise ValueError(f"--env must look like MODULE:FACTORY, got {self.experiment!r}")
+
+    @property
+    def n_worlds(self) -> int:
+        return 1
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def hash(self) -> str:
+        blob = json.dumps(self.to_dict(), sort_keys=True, default=list).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EnvRunConfig:
+        return TypeAdapter(cls).validate_python(data)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> EnvRunConfig:
+        return EnvRunConfig.from_dict(_merge(dataclasses.asdict(self), overrides))
+
+
+def resolve(spec: str, method: str, seed: int, is_quick: bool, overrides: dict) -> EnvRunConfig:
+    """The run's config, shrunk as ``reproduce.run.config.quick`` shrinks the paper's runs."""
+    from .config import quick
+
+    cfg = EnvRunConfig(experiment=spec, method=method, seed=seed)
+    if is_quick:
+        cfg = quick(cfg)
+    return cfg.with_overrides(overrides) if overrides else cfg
+
+
+def run_folder(results: Path, cfg: EnvRunConfig) -> Path:
+    env = cfg.experiment.replace(":", ".")
+    return Path(results) / FOLDER / env / cfg.method / f"seed{cfg.seed}"
+
+
+def make_env(cfg: EnvRunConfig, seed: Any = None) -> ParallelVectorEnv:
+    """The training env (``seed`` None: the run's env stream) or an evaluation one."""
+    seed = np.random.SeedSequence([cfg.seed, 1]) if seed is None else seed
+    return ParallelVectorEnv(cfg.experiment, cfg.env, seed, cfg.max_cycles)
+
+
+def prefix_of(name: str) -> str:
+    """An agent's team: its name without a trailing ``_<k>``."""
+    return re.sub(r"_\d+$", "", name)
+
+
+def curve_members(names: list[str]) -> dict[str, np.ndarray]:
+    """Agent masks of the curves: ``overall``, the ``teams_of`` teams that have members,
+    and one per agent-name prefix (a prefix named like one of those gets ``_agents``)."""
+    teams = teams_of(names)
+    out = {k: v for k, v in tensorboard_log.d21_members(names, teams, False).items() if v.any()}
+    for p in dict.fromkeys(prefix_of(n) for n in names):
+        out[p if p not in out else f"{p}_agents"] = np.array([prefix_of(n) == p for n in names])
+    return out
+
+
+def train_one(cfg: EnvRunConfig, results: Path, progress: bool = True) -> Path:
+    """``train`` in a process set up as ``reproduce train``'s (one torch thread, the heap
+    kept, a missing GPU refused before anything is written)."""
+    from .launch import _init_worker, check_device
+
+    check_device(cfg)
+    _init_worker()
+    return train(cfg, results, progress=progress)
+
+
+def train(
+    cfg: EnvRunConfig, results: Path, progress: bool = True, stop_after: int | None = None
+) -> Path:
+    """Train (or resume, or skip) one run; returns its folder. The env is built, and its
+    spaces checked, before anything is written."""
+    folder = run_folder(results, cfg)
+    if prepare(folder, cfg, create=False) == "finished":
+        return folder
+    env = make_env(cfg)
+    with run_lock(folder):
+        return _train(cfg, env, folder, progress, stop_after, Path(results))
+
+
+def _train(cfg, env, folder: Path, progress: bool, stop_after, results: Path) -> Path:
+    status = prepare(folder, cfg)
+    if status == "finished":
+        return folder
+    started = time.time()
+    agent = make_agent(cfg, env.obs_dims, env.action_dims)
+    teams = teams_of(env.agent_names)
+    team_rows = [torch.tensor([i for i, t in enumerate(teams) if t == team], dtype=torch.long)
+                 for team in TEAMS]  # fmt: skip
+    if status == "resume":
+        state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
+    else:
+        state = RunState(provenance={**provenance(str(agent.device)), **_package(cfg)})
+    bar = _bar(cfg, state.episode, progress)
+    lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
+    wall_before, done_this_call = state.wall_s, 0
+    curves = curve_members(env.agent_names)
+    board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
+
+    def wall() -> float:
+        return wall_before + time.time() - started
+
+    while state.episode < cfg.episodes:
+        episode = state.episode
+
+        def log(stats, episode=episode) -> None:
+            state.learn.append(_learn_row(episode, stats, team_rows))
+
+        state.returns.extend(run_episode(agent, env, log))
+        state.episode += 1
+        done_this_call += 1
+        if bar is not None:
+            bar.update(1)
+        lines.update(state.episode)
+        board.update(state, wall)
+        before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
+        if before < _half(cfg) <= after:
+            _save_policy(agent, folder / "policy_mid.pt")
+        if _crossed(before, after, cfg.eval_every) and unfinished:
+            state.evals.append({"episode": after, **evaluate(agent, cfg, cfg.eval_episodes)})
+            board.evaluation(after, state.evals[-1])
+        interrupted = stop_after is not None and done_this_call >= stop_after and unfinished
+        if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
+            state.wall_s = wall()
+            state.checkpoint(folder, agent, env)
+        if interrupted:
+            break
+    if bar is not None:
+        bar.close()
+    if state.episode < cfg.episodes:  # stop_after
+        board.close()
+        return folder
+    final = evaluate(agent, cfg, cfg.final_scenes)
+    state.wall_s = wall()
+    board.evaluation(cfg.episodes, final, final=True)
+    board.close()
+    _finish(folder, cfg, agent, env, state, final)
+    return folder
+
+
+def _package(cfg: EnvRunConfig) -> dict:
+    """The distribution that provides the env's module, and its version (manifest)."""
+    from importlib import metadata
+
+    top = cfg.experiment.split(":")[0].split(".")[0]
+    dists = metadata.packages_distributions().get(top, [])
+    name = dists[0] if dists else top
+    try:
+        version = metadata.version(name)
+    except metadata.PackageNotFoundError:
+        version = None
+    return {"env_package": {"module": top, "distribution": name, "version": version}}
+
+
+def evaluate(agent, cfg: EnvRunConfig, episodes: int) -> dict:
+    """Mean returns of the greedy policy (PARL's ``predict``: softmax of the logits; a
+    Discrete agent takes its argmax) over ``episodes`` fresh episodes."""
+    seed = cfg.seed + EVAL_SEED_OFFSET
+    env = make_env(cfg, seed=seed)
+    returns = np.zeros((episodes, env.n_agents))
+    for k in range(episodes):
+        obs = env.reset()
+        for _ in range(env.max_cycles):
+            obs, rew, _, _, _ = env.step(env_actions(env, agent.act(obs, explore=False)))
+            returns[k] += rew[0]
+    env.close()
+    names, teams = env.agent_names, np.array(teams_of(env.agent_names))
+    prefixes = np.array([prefix_of(n) for n in names])
+    return {
+        "scenes": episodes,
+        "seed": seed,
+        "mean_return": {
+            "overall": float(returns.sum(1).mean()),
+            **{t: float(returns[:, teams == t].sum(1).mean()) for t in TEAMS if (teams == t).any()},
+        },
+        "mean_return_by_prefix": {
+            str(p): float(returns[:, prefixes == p].sum(1).mean()) for p in dict.fromkeys(prefixes)
+        },
+    }
