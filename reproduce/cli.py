@@ -1,16 +1,22 @@
 """``reproduce``: train, run the whole protocol, evaluate, and regenerate every figure and table.
 
     reproduce train --experiment prediction --method mptnce --seed 0
+    reproduce train --env mpe2.simple_spread_v3:parallel_env --method maddpg   # any ParallelEnv
     reproduce all --jobs 2                 # 2 experiments x 2 methods x 10 seeds, resumable
     reproduce figures | tables | compare   # from existing run data, no training
     reproduce render                       # Figures 4, 7, 8 from saved policies
     reproduce status | eval | demo
-    reproduce calibrate screen|train|status|table   # the scene calibration
+    reproduce calibrate screen|train|status|table|protocol|protocol-status|report
+                                                    # the scene calibration
     reproduce benchmark train|status|report         # MPE's simple_tag, simple_world_comm
     reproduce robustness train|status|report        # MPT-NCE's readings (D9-D11, Table 3)
     reproduce stability report|table                # Table 5's stability rule (D30-D32)
+    reproduce verify-run RUN [--episodes N]         # rerun a committed run's start here
+    reproduce compare-rerun OTHER_RESULTS           # a rerun folder against results/
     reproduce parl-crosscheck train|status # PARL 2.2.1's own MADDPG on simple_tag (.parl-venv)
     reproduce config --describe            # every config field, default and D-ID
+    reproduce regenerate-mid               # seed 0's mid-training actors again (Fig. 4b)
+    reproduce env-curves                   # the curves of the --env runs (env_runs/*/*.png)
     reproduce-all [--quick]                # all, then figures, tables and compare
 
 ``--quick`` shrinks episodes, seeds and scenes for a minutes-long check of the pipeline.
@@ -121,14 +127,20 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                            help="override a config field, e.g. mptnce.alpha=0.5")  # fmt: skip
             p.add_argument("--device", default=None, help="torch device: cpu or cuda")
+            p.add_argument("--no-tensorboard", action="store_true",
+                           help="write no TensorBoard event files (<results>/tb/)")  # fmt: skip
 
     p = sub.add_parser("train", help="train one run")
     p.add_argument(
         "--experiment",
         choices=SCENES,
-        required=True,
+        default=None,
         help="Section 4.2 prediction, Section 4.3 tracking, or a benchmark scene",
     )
+    p.add_argument("--env", default=None, metavar="MODULE:FACTORY",
+                   help="instead of --experiment: any PettingZoo ParallelEnv, e.g. "
+                        "mpe2.simple_spread_v3:parallel_env; --set env.KEY=VALUE are its "
+                        "keyword arguments (<results>/env_runs/)")  # fmt: skip
     p.add_argument("--method", choices=METHODS, required=True, help="maddpg or mptnce")
     p.add_argument("--seed", type=_non_negative, default=0, help="run seed (default 0)")
     common(p)
@@ -159,8 +171,15 @@ def build_parser() -> argparse.ArgumentParser:
                 default=FINAL_SCENES,
                 help=f"evaluation scenes per run (default {FINAL_SCENES})",
             )
-    for name in ("figures", "tables", "compare", "render"):
-        p = sub.add_parser(name, help=f"regenerate {name} from existing run data")
+    regenerates = {
+        "figures": "regenerate the figures (and tables) from existing run data",
+        "tables": "regenerate the tables from existing run data",
+        "compare": "write results/README.md, every claim beside our verdict, from existing "
+        "run data",
+        "render": "render Figures 4, 7 and 8 from the saved policies",
+    }
+    for name, what in regenerates.items():
+        p = sub.add_parser(name, help=what)
         common(p, runs=False)
     p = sub.add_parser("calibrate", help="the scene calibration (results/calibration/)")
     p.add_argument("step", choices=("screen", "train", "status", "table", "protocol",
@@ -210,6 +229,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a driver setting, e.g. maddpg.learn_start=1000")  # fmt: skip
     p.add_argument("--venv", type=Path, default=None, help="the PARL venv (default .parl-venv)")
+    p = sub.add_parser("verify-run", help="retrain a committed run's first episodes here "
+                       "and say whether they are byte-identical (exit 0) or differ "
+                       "(exit 1)")  # fmt: skip
+    p.add_argument("run", type=Path, help="a finished run folder, e.g. "
+                   "results/runs/prediction/maddpg/seed0")  # fmt: skip
+    p.add_argument("--episodes", type=_positive, default=None,
+                   help="how many (default: past the first learn round)")  # fmt: skip
+    p.add_argument("--scratch", type=Path, default=None,
+                   help="keep the rerun here (default: a temporary folder)")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p = sub.add_parser("compare-rerun", help="a rerun results folder against the "
+                       "committed runs of the same configs (markdown; exit 0 consistent, "
+                       "1 differs)")  # fmt: skip
+    p.add_argument("other", type=Path, help="the rerun's results folder")
+    p.add_argument("--results", type=Path, default=Path("results"),
+                   help="the committed results folder")  # fmt: skip
+    p.add_argument("--out", type=Path, default=None, help="also write the markdown here")
     p = sub.add_parser("config", help="every config field, its default and its reading (D-ID)")
     p.add_argument("--describe", action="store_true", help="print the fields (the default)")
     p.add_argument("--experiment", choices=SCENES, default="prediction",
@@ -219,6 +255,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--seed", type=_non_negative, default=0, help="which seed's runs (default 0)")
     p.add_argument("--jobs", type=_positive, default=2, help="runs in parallel (processes)")
+    p = sub.add_parser("env-curves", help="draw the curves of the --env runs "
+                       "(<results>/env_runs/<env>/fig_curves.png)")  # fmt: skip
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p = sub.add_parser("demo", help="render one random episode of each paper scene")
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     p.add_argument("--seed", type=int, default=0, help="episode seed")
@@ -239,9 +278,12 @@ def _check_set(overrides: dict, command: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .run.tensorboard_log import setting
+
     args = build_parser().parse_args(argv)
     try:
-        return _dispatch(args)
+        with setting(False if getattr(args, "no_tensorboard", False) else None):
+            return _dispatch(args)
     except KeyboardInterrupt:
         print(
             f"reproduce {args.command}: interrupted. Finished runs are kept; run the same "
@@ -269,6 +311,12 @@ def _dispatch(args) -> int:
 
     if args.command == "demo":
         for path in commands.demo(args.out, args.seed):
+            print(path)
+        return 0
+    if args.command == "env-curves":
+        from .analysis.env_curves import draw_all
+
+        for path in draw_all(args.results):
             print(path)
         return 0
     if args.command == "config":
@@ -303,6 +351,10 @@ def _dispatch(args) -> int:
             _check_results(args.results)
         return commands.study(args.command, args.step, args.results, args.jobs, args.quick,
                               args.seeds, only, args.launcher, args.address)  # fmt: skip
+    if args.command == "verify-run":
+        return commands.verify_run(args.run, args.episodes, args.scratch, args.json)
+    if args.command == "compare-rerun":
+        return commands.compare_rerun(args.other, args.results, args.out)
     if args.command == "stability":
         return commands.stability(args.step, args.results, args.scene, parse_set(args.set))
     if args.command in ("figures", "tables", "compare", "render"):
@@ -313,6 +365,14 @@ def _dispatch(args) -> int:
         _check_results(args.results)
     if args.device:
         overrides.setdefault("maddpg", {})["device"] = args.device
+    if args.command == "train" and (args.env is None) == (args.experiment is None):
+        raise ValueError("train needs one of --experiment SCENE or --env MODULE:FACTORY")
+    if args.command == "train" and args.env:
+        from .run import env_run
+
+        cfg = env_run.resolve(args.env, args.method, args.seed, args.quick, overrides)
+        print(env_run.train_one(cfg, args.results))
+        return 0
     if args.command == "train":
         cfg = commands.resolve(args.experiment, args.method, args.seed, args.quick, overrides)
         print(commands.train_one(cfg, args.results))
@@ -346,12 +406,14 @@ def main_all(argv: list[str] | None = None) -> int:
         help="override a config field of every run, e.g. env.arena=open",
     )
     parser.add_argument("--device", default=None, help="torch device: cpu or cuda")
+    parser.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
     _launcher_args(parser)
     args = parser.parse_args(argv)
     base = ["--results", str(args.results)] + (["--quick"] if args.quick else [])
     seeds = [] if args.seeds is None else ["--seeds", ",".join(map(str, args.seeds))]
     extra = [x for item in args.set for x in ("--set", item)]
     extra += ["--device", args.device] if args.device else []
+    extra += ["--no-tensorboard"] if args.no_tensorboard else []
     extra += ["--launcher", args.launcher] + (["--address", args.address] if args.address else [])
     after = ("figures", "tables", "compare", "render")
     commands = [["all", "--jobs", str(args.jobs), *base, *seeds, *extra]]

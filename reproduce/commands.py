@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -181,6 +182,28 @@ def stability(step: str, results: Path, scene: str, fields: dict) -> int:
     title = f"Table 5 under the stability rule `{rule.name}` ({scene} scene reading)"
     print(compare_markdown(table5(seed_metrics(runs, rule=rule)), title, 0), end="")
     return 0
+
+
+def verify_run(run: Path, episodes: int | None, scratch: Path | None, as_json: bool) -> int:
+    """Exit 0 if the retrained episodes are byte-identical to the committed ones, else 1."""
+    from .run import verify_run as vr
+
+    result = vr.verify(run, episodes, scratch)
+    print(json.dumps(result, indent=2) if as_json else vr.report(result))
+    return vr.IDENTICAL if result["identical"] else vr.DIFFERS
+
+
+def compare_rerun(other: Path, results: Path, out: Path | None) -> int:
+    """Exit 0 if the rerun is consistent with the committed runs, else 1."""
+    from .analysis import rerun_compare as rc
+    from .run.runlog import atomic_write_bytes
+
+    df = rc.compare(other, results)
+    text = rc.markdown(df, other, rc.machines(other, results))
+    if out is not None:
+        atomic_write_bytes(out, text.encode())
+    print(text, end="")
+    return 0 if rc.overall(df)[0] == "consistent" else 1
 
 
 def render(results: Path) -> int:

@@ -401,3 +401,17 @@ def test_every_committed_csv_reads_with_default_arguments():
     for path in paths:
         df = pd.read_csv(path)
         assert len(df.columns) > 1 and not any(str(c).startswith("#") for c in df.columns), path
+
+
+def test_paper_numbers_kept_outside_the_checkout_are_linked_from_a_copy(tmp_path):
+    """The Docker image keeps the paper's numbers outside the mounted results folder; the
+    README written there links a copy beside it, so the link works on the host too."""
+    (tmp_path / "image").mkdir()
+    paper = fake_paper(tmp_path / "image", BETTER)
+    (paper / "README.md").write_text("# the paper's numbers\n")
+    runs = write_runs(tmp_path / "runs", BETTER, seeds=range(3))
+    results = tmp_path / "mounted"
+    make_all(runs, results, figures=False, paper_dir=paper)
+    readme = (results / "README.md").read_text()
+    assert "are in [paper/](paper/README.md)" in readme
+    assert (results / "paper" / "README.md").read_bytes() == (paper / "README.md").read_bytes()

@@ -25,6 +25,8 @@ COLUMNS = [
     "finished_utc",
     "resumes",
     "processor",
+    "cpu_capability",
+    "cpu_capability_changed",
     "torch_threads",
     "cpus",
     "device",
@@ -56,6 +58,10 @@ def run_table(runs: Sequence[RunLog]) -> pd.DataFrame:
                 "finished_utc": m.get("finished_utc"),
                 "resumes": m.get("resumes"),
                 "processor": hw.get("processor"),
+                # the torch kernels of its sittings (older manifests: not recorded); a run
+                # resumed on another kind is flagged here and still counted in the tables
+                "cpu_capability": hw.get("cpu_capability"),
+                "cpu_capability_changed": bool(m.get("cpu_capability_changed", False)),
                 "torch_threads": hw.get("torch_threads"),
                 "cpus": hw.get("cpus"),
                 "device": hw.get("device"),

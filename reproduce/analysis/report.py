@@ -22,6 +22,7 @@ from .calibrated_report import calibration_sections
 from .figures import write_figures
 from .manifests import wall_time_summary
 from .study_report import study_sections
+from .summary import summary_section
 from .tables import (
     FIGURE_NAMES,
     FIGURE_RULES,
@@ -154,6 +155,8 @@ def write_results_readme(
     results_dir = Path(results_dir)
     claims = paper_claims(paper_dir)
     out = _header(results_dir, tables, runs, runs_root, paper_dir, note)
+    if note is None:  # the main README; a note marks another reading's (calibrated/)
+        out += summary_section(results_dir, tables)
     out += _headline_section(tables, claims)
     out += _row_sections(tables)
     out += _figure_section(tables, runs, figures, claims)
@@ -166,7 +169,21 @@ def write_results_readme(
     return path
 
 
+CHECKOUT = Path(__file__).resolve().parents[2]
+
+
 def _paper_link(results_dir: Path, paper_dir: Path) -> str:
+    """The link to the paper's numbers. Where they live outside this checkout (the Docker
+    image keeps them in ``$REPRODUCE_PAPER_DIR``, out of reach of a mounted results folder),
+    a copy goes into ``<results_dir>/paper/`` so that the link works wherever the folder
+    is read, the host that mounted it included."""
+    paper_dir = Path(paper_dir).resolve()
+    if not paper_dir.is_relative_to(CHECKOUT):
+        local = Path(results_dir) / "paper"
+        for src in sorted(paper_dir.glob("*")):
+            if src.is_file():
+                atomic_write_bytes(local / src.name, src.read_bytes())
+        paper_dir = local
     return os.path.relpath(Path(paper_dir) / "README.md", results_dir)
 
 

@@ -25,7 +25,9 @@ def study_sections(results_dir: Path) -> list[str]:
             "",
             "Is a verdict a property of one reading? MPT-NCE under the readings the paper "
             'allows (D9 with D15, D10, D11, a Table 3 variant; REPRODUCIBILITY.md, "The '
-            'readings grid"), each against the same MADDPG runs, on the calibrated scenes. '
+            "readings grid\"), each against the calibrated protocol's MADDPG runs (and "
+            "`literal-terminal` against its own, D15 being a setting of both methods), on "
+            "the calibrated scenes. "
             "From [robustness/table.md](robustness/table.md) (`reproduce robustness report`)"
             + (
                 "; every Table 4 / 5 row's % and CI per reading, beside the paper's: "

@@ -25,9 +25,11 @@ import torch
 from agents import MultiAgent
 from paper_env import VectorEnv
 
+from . import tensorboard_log
 from .config import ExperimentConfig
 from .evaluate import evaluate
 from .loop import run_episode
+from .manifest_paths import relative_command
 from .runlog import (
     TEAMS,
     RunState,
@@ -90,10 +92,12 @@ def train(
     if prepare(folder, cfg, create=False) == "finished":  # also refuses another config
         return folder
     with run_lock(folder):  # RunBusy if another process is training this run
-        return _train(cfg, folder, progress, stop_after)
+        return _train(cfg, folder, progress, stop_after, Path(results))
 
 
-def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int | None) -> Path:
+def _train(
+    cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int | None, results: Path
+) -> Path:
     status = prepare(folder, cfg)
     if status == "finished":  # finished by another process while this one waited
         return folder
@@ -104,11 +108,18 @@ def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int 
     team_rows = _team_rows(teams_of(env.agent_names))
     if status == "resume":
         state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
+        # each sitting's CPU kernels: a run resumed on another kind mixes two numerics
+        state.provenance.setdefault("resumed_cpu_capabilities", []).append(
+            torch.backends.cpu.get_cpu_capability()
+        )
     else:
         state = RunState(provenance=provenance(str(agent.device)))  # the code starting it
     bar = _bar(cfg, state.episode, progress)
     lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
     wall_before, done_this_call = state.wall_s, 0
+    red = getattr(cfg.scene_config(), "eq11_targets", "all") == "red"  # D28
+    curves = tensorboard_log.d21_members(env.agent_names, teams_of(env.agent_names), red)
+    board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
 
     def wall() -> float:
         return wall_before + time.time() - started
@@ -126,11 +137,13 @@ def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int 
         if bar is not None:
             bar.update(cfg.n_worlds)
         lines.update(state.episode)
+        board.update(state, wall)
         before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
         if before < _half(cfg) <= after:  # once: the final episode is a multiple of it too
             _save_policy(agent, folder / "policy_mid.pt")
         if _crossed(before, after, cfg.eval_every) and unfinished:
             state.evals.append({"episode": after, **_evaluate(agent, cfg, cfg.eval_episodes)})
+            board.evaluation(after, state.evals[-1])
         interrupted = stop_after is not None and done_this_call >= stop_after and unfinished
         if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
             state.wall_s = wall()
@@ -138,11 +151,14 @@ def _train(cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int 
         if interrupted:
             if bar is not None:
                 bar.close()
+            board.close()
             return folder
     if bar is not None:
         bar.close()
     final = _evaluate(agent, cfg, cfg.final_scenes)
     state.wall_s = wall()
+    board.evaluation(cfg.episodes, final, final=True)
+    board.close()
     _finish(folder, cfg, agent, env, state, final)
     return folder
 
@@ -273,7 +289,10 @@ def manifest(
     ``wall_time_s`` sums the sittings up to each one's last checkpoint (work redone after an
     interruption is not counted); ``resumes`` counts the sittings after the first."""
     finished_with = provenance(str(agent.device))
-    started = {k: v for k, v in prov.items() if k != "utc"}
+    started = {k: v for k, v in prov.items() if k not in ("utc", "resumed_cpu_capabilities")}
+    resumed = prov.get("resumed_cpu_capabilities", [])
+    caps = [prov.get("hardware", {}).get("cpu_capability"), *resumed]
+    known = {c for c in caps if c}
     return {
         "status": "finished",
         "experiment": cfg.experiment,
@@ -284,13 +303,16 @@ def manifest(
         "learn_rounds": agent.learn_rounds,
         "env_steps": agent.env_steps,
         "wall_time_s": round(wall_s, 1),
-        "command": " ".join(sys.argv),
+        "command": relative_command(sys.argv, CHECKOUT),  # no machine's paths
+        "tensorboard": tensorboard_log.enabled(),  # logging on or off (same numerics)
         **started,
         "finished_commit": finished_with["commit"],
         "finished_dirty": finished_with["dirty"],
         "started_utc": prov.get("utc"),
         "finished_utc": finished_with["utc"],
         "resumes": resumes,
+        "cpu_capabilities": caps,  # the first sitting's, then each resumed one's
+        "cpu_capability_changed": len(known) > 1,  # flagged in runs.csv too
     }
 
 
@@ -346,8 +368,32 @@ def provenance(device: str = "cpu") -> dict:
             "cpus": os.cpu_count(),
             "torch_threads": torch.get_num_threads(),
             "device": device,
+            # the kernels torch picked for this CPU (AVX512, AVX2, ...): runs are
+            # byte-identical only between processes that agree on it and on MKL's
+            "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "cpu_isa": _cpu_isa(),
+            "kernel_env": {k: os.environ[k] for k in KERNEL_ENV if k in os.environ},
         },
     }
+
+
+KERNEL_ENV = ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS",
+              "NPY_DISABLE_CPU_FEATURES")  # fmt: skip
+"""Settings that make torch, MKL or numpy pick other kernels (``tests/benchmarks/cpu_bits.py``)."""
+ISA_FLAGS = ("avx2", "fma", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile")
+
+
+def _cpu_isa() -> list[str]:
+    """The vector instruction sets this CPU reports (Linux), of those MKL and torch pick
+    kernels by."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+                return [f for f in ISA_FLAGS if f in flags]
+    except OSError:
+        pass
+    return []
 
 
 def _cpu_model() -> str:

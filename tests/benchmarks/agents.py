@@ -1,6 +1,6 @@
 """Learner speed beside the plain per-agent reference, in one process, one thread.
 
-Run: ``cd /work/main && .venv/bin/python -m tests.benchmarks.agents [--rounds R]``
+Run: ``.venv/bin/python -m tests.benchmarks.agents [--rounds R]``
 
 Prediction scene shapes (4 detectors with 36-dim observations, 4 interference agents
 with 34, act_dim 5), batch 1024, replay filled with 30,000 random transitions. Prints,

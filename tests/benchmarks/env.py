@@ -1,6 +1,6 @@
 """Environment speed, beside mpe2 and the per-entity reference, in one run, on one core.
 
-    cd /work/main && .venv/bin/python -m tests.benchmarks.env [--repeats 7] [--steps 500]
+    .venv/bin/python -m tests.benchmarks.env [--repeats 7] [--steps 500]
 
 The issue's targets: the prediction scene (8 agents) at 1 world at least 20x faster per
 step than mpe2's ``simple_world_comm`` with 4 + 4 agents, and at least 30,000

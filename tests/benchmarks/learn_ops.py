@@ -1,7 +1,7 @@
 """Where one batched learn round's time goes: ms per aten op and, for every batched
 matmul shape, ms and GFLOP/s (the evidence behind the learn-round speed floor of issue 3).
 
-Run: ``cd /work/main && .venv/bin/python -m tests.benchmarks.learn_ops [--method mptnce]
+Run: ``.venv/bin/python -m tests.benchmarks.learn_ops [--method mptnce]
 [--rounds 5]``
 
 Prediction scene shapes and replay fill of ``tests.benchmarks.agents``, one thread, freed

@@ -1,7 +1,7 @@
 """Where a training run's time goes: the prediction loop of ``reproduce/run/train.py``, phase
 by phase, one thread.
 
-Run: ``cd /work/main && .venv/bin/python -m tests.benchmarks.loop [--episodes 1400]
+Run: ``.venv/bin/python -m tests.benchmarks.loop [--episodes 1400]
 [--no-keep-heap]``
 
 Prints µs per env step for acting, the env step and storing, ms per learn round, and
