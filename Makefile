@@ -68,6 +68,8 @@ figures: $(STAMP)
 		$(VENV)/bin/reproduce robustness report --results $(RESULTS); fi
 	if [ -f $(RESULTS)/stability/PREREGISTRATION.md ]; then \
 		$(VENV)/bin/reproduce stability report --results $(RESULTS); fi
+	if ls $(RESULTS)/parl_crosscheck/runs/*/*/seed*/manifest.json >/dev/null 2>&1; then \
+		$(VENV)/bin/reproduce parl-crosscheck report --results $(RESULTS); fi
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
 
@@ -75,7 +77,8 @@ figures: $(STAMP)
 verify-results: figures
 	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md \
 		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness \
-		$(RESULTS)/stability
+		$(RESULTS)/stability $(RESULTS)/parl_crosscheck/table.md \
+		$(RESULTS)/parl_crosscheck/table.csv $(RESULTS)/parl_crosscheck/wall_times.csv
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo

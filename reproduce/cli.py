@@ -13,7 +13,7 @@
     reproduce stability report|table                # Table 5's stability rule (D30-D32)
     reproduce verify-run RUN [--episodes N]         # rerun a committed run's start here
     reproduce compare-rerun OTHER_RESULTS           # a rerun folder against results/
-    reproduce parl-crosscheck train|status # PARL 2.2.1's own MADDPG on simple_tag (.parl-venv)
+    reproduce parl-crosscheck train|status|report   # PARL 2.2.1's MADDPG on our simple_tag
     reproduce config --describe            # every config field, default and D-ID
     reproduce regenerate-mid               # seed 0's mid-training actors again (Fig. 4b)
     reproduce env-curves                   # the curves of the --env runs (env_runs/*/*.png)
@@ -221,7 +221,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "stay_windows=5, smoothing=3 (default: D22)")  # fmt: skip
     p = sub.add_parser("parl-crosscheck", help="PARL 2.2.1's own MADDPG on our simple_tag, "
                        "run in .parl-venv (results/parl_crosscheck/)")  # fmt: skip
-    p.add_argument("step", choices=("train", "status"), help="train (skips finished seeds), status")
+    p.add_argument("step", choices=("train", "status", "report"),
+                   help="train (skips finished seeds), status, or report: the table, figure "
+                        "and wall times against our MADDPG")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
     p.add_argument("--seeds", type=parse_seeds, default=None, help="default 0-9")

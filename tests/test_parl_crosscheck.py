@@ -190,3 +190,50 @@ def test_parl_driver_and_our_trainer_write_the_same_kind_of_run(tmp_path, capsys
     assert launcher.train(a, [0], 1, SETS, venv=py.parent.parent) == 0
     assert (parl.folder / "manifest.json").read_bytes() == before
     assert "seed 0: finished, skipped" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------- the report (no paddle)
+def _side(results, where, method, seeds, shift=0.0, wall=100.0):
+    from reproduce.run.runlog import atomic_write_json, save_returns
+
+    names = ["adversary_0", "adversary_1", "adversary_2", "agent_0"]
+    teams = ["detection"] * 3 + ["interference"]
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        t = np.arange(2000)[:, None]
+        level = np.array([10.0, 10.0, 10.0, -10.0]) * (1 + 0.2 * rng.normal()) + shift
+        ret = np.where(t < 300 + 50 * (seed % 3), 0.0, level) + rng.normal(0, 0.1, (2000, 4))
+        folder = results / where / "runs" / "simple_tag" / method / f"seed{seed}"
+        save_returns(folder, ret.astype(np.float32), names, teams)
+        atomic_write_json(folder / "config.json", {"experiment": "simple_tag", "method": method,
+                                                   "seed": seed, "window": 100})  # fmt: skip
+        atomic_write_json(folder / "manifest.json", {"status": "finished", "wall_time_s": wall,
+                                                     "episodes": 2000})  # fmt: skip
+
+
+def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tmp_path):
+    from reproduce.analysis import parl_crosscheck_table as pct
+
+    _side(tmp_path, "benchmark", "maddpg", range(10), wall=250.0)
+    _side(tmp_path, "parl_crosscheck", "parl", range(10), wall=2000.0)
+    df = pct.crosscheck_table(pct.side_runs(tmp_path))
+    rewards = df[df["measure"] == "stable_reward"]
+    assert (rewards["verdict"] == "equivalent").all() and (abs(rewards["diff"]) < 1e-9).all()
+    _side(tmp_path, "parl_crosscheck", "parl", range(10), shift=30.0, wall=2000.0)
+    df = pct.crosscheck_table(pct.side_runs(tmp_path))
+    assert (df[df["measure"] == "stable_reward"]["verdict"] == "differs").all()
+    paths = pct.write(tmp_path)
+    text = (tmp_path / "parl_crosscheck" / "table.md").read_text()
+    assert "Verdict rule (written before the runs)" in text and "PARL / ours = **8.00x**" in text
+    assert {p.name for p in paths} >= {"table.md", "table.csv", "wall_times.csv", "fig_curves.png"}
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "margin", "n", "want"),
+    [(-1, 1, 2, 10, "equivalent"), (0.5, 3, 2, 10, "differs"), (-3, 1, 2, 10, "inconclusive"),
+     (-1, 1, 2, 2, "inconclusive"), (0.1, 0.5, 2, 10, "equivalent")],
+)  # fmt: skip
+def test_verdict_rule(lo, hi, margin, n, want):
+    from reproduce.analysis.parl_crosscheck_table import verdict
+
+    assert verdict(lo, hi, margin, n) == want

@@ -108,4 +108,10 @@ def dispatch(args) -> int:
     seeds = SEEDS if args.seeds is None else args.seeds
     if args.step == "status":
         return status(args.results, seeds, sets)
+    if args.step == "report":  # main venv only: the analysis reads both sides' run folders
+        from ..analysis import parl_crosscheck_table
+
+        for path in parl_crosscheck_table.write(args.results):
+            print(path)
+        return 0
     return train(args.results, seeds, args.jobs, sets, args.venv or VENV)

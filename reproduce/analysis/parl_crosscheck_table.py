@@ -1,0 +1,223 @@
+"""``reproduce parl-crosscheck report``: PARL 2.2.1's own MADDPG against our port on the
+same ``simple_tag`` (``reproduce/parl_crosscheck/``), per team and for all agents: D23
+stable reward and D22 stable time, each side's mean with its interval, the difference
+with its interval, an equivalence verdict; both sides' curves in one figure; and both
+sides' wall times, side by side, with the speed ratio.
+
+Ours are the standard benchmark's MADDPG runs of ``simple_tag`` (PARL's settings, the
+same env config), reused as they are. The verdict rule was committed before the first
+PARL run finished: ``RULES``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..run.runlog import RunLog, atomic_write_bytes, finished_runs, read_json
+from . import metrics, stats
+from .figures import _save
+from .tables import _csv_bytes, _md_table
+
+SIDES = ("ours", "parl")
+LABEL = {"ours": "ours (torch)", "parl": "PARL 2.2.1 (Paddle)"}
+CURVES = {"overall": "all agents", "detection": "adversaries", "interference": "good agent"}
+MEASURES = {"stable_reward": "stable reward (D23)", "stable_time": "stable time (D22)"}
+MIN_SEEDS = 3
+RULES = (
+    "Verdict rule (written before the runs). Difference = PARL mean - ours mean, with its "
+    f"95% bootstrap interval ({stats.N_BOOT} resamples, seeds resampled within each side). "
+    "Margin m = the pooled across-seed standard deviation of the two sides (the learner "
+    "should matter less than a change of seed; on simple_tag that spread is 20-30% of the "
+    "mean, so a fixed 10% margin could not be met with 10 seeds). 'equivalent' if the "
+    "interval lies within [-m, +m]; otherwise 'differs' if it excludes 0; otherwise "
+    f"'inconclusive'; 'inconclusive' too with fewer than {MIN_SEEDS} seeds a side. The "
+    "standardized difference is the difference / m, its interval the interval / m. A "
+    "stable time that never settled counts as the 25,000-episode budget."
+)
+
+
+def side_runs(results: Path) -> dict[str, list[RunLog]]:
+    results = Path(results)
+    parl = results / "parl_crosscheck" / "runs"
+    ours = results / "benchmark" / "runs"
+    return {
+        "parl": [r for r in finished_runs(parl)] if parl.exists() else [],
+        "ours": [
+            r
+            for r in (finished_runs(ours) if ours.exists() else [])
+            if r.experiment == "simple_tag" and r.method == "maddpg"
+        ],
+    }
+
+
+def _values(runs: list[RunLog]) -> dict[tuple[str, str], np.ndarray]:
+    out: dict[tuple[str, str], list[float]] = {}
+    for run in runs:
+        for curve, m in metrics.run_metrics(run).items():
+            out.setdefault((curve, "stable_reward"), []).append(m["stable_reward"])
+            t = m["stable_time"] if m["stable_time"] is not None else m["episodes"]
+            out.setdefault((curve, "stable_time"), []).append(float(t))
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def verdict(lo: float, hi: float, margin: float, n_min: int) -> str:
+    """``RULES``, in its words."""
+    if n_min < MIN_SEEDS or not math.isfinite(lo + hi + margin):
+        return "inconclusive"
+    if -margin <= lo and hi <= margin:
+        return "equivalent"
+    if lo > 0 or hi < 0:
+        return "differs"
+    return "inconclusive"
+
+
+def pooled_sd(a: np.ndarray, b: np.ndarray) -> float:
+    if a.size < 2 or b.size < 2:
+        return math.nan
+    va, vb = np.var(a, ddof=1), np.var(b, ddof=1)
+    return float(math.sqrt(((a.size - 1) * va + (b.size - 1) * vb) / (a.size + b.size - 2)))
+
+
+def crosscheck_table(by_side: dict[str, list[RunLog]]) -> pd.DataFrame:
+    vals = {side: _values(runs) for side, runs in by_side.items()}
+    rows = []
+    for measure in MEASURES:
+        for curve in CURVES:
+            key = (curve, measure)
+            x = {s: vals[s].get(key, np.array([])) for s in SIDES}
+            row = {"measure": measure, "curve": curve}
+            for s in SIDES:
+                rng = stats.rng_for(0, "parl_crosscheck", measure, curve, s)
+                summ = stats.summarize(x[s], rng)
+                row.update({f"{s}_{k}": summ[k] for k in ("n", "mean", "mean_lo", "mean_hi")})
+            diff = (
+                float(x["parl"].mean() - x["ours"].mean())
+                if min(map(len, x.values()))
+                else math.nan
+            )
+            rng = stats.rng_for(0, "parl_crosscheck", measure, curve, "diff")
+            lo, hi = stats.stratified_bootstrap_diff(x["parl"], x["ours"], rng=rng)
+            m = pooled_sd(x["parl"], x["ours"])
+            row.update({
+                "diff": diff, "diff_lo": lo, "diff_hi": hi, "margin": m,
+                "std_diff": diff / m if m else math.nan,
+                "std_diff_lo": lo / m if m else math.nan,
+                "std_diff_hi": hi / m if m else math.nan,
+                "verdict": verdict(lo, hi, m, min(x["parl"].size, x["ours"].size)),
+            })  # fmt: skip
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def wall_times(by_side: dict[str, list[RunLog]]) -> pd.DataFrame:
+    """One row per run: side, seed, wall time, and what it ran beside (PARL's manifests
+    record the mean 1-minute load average while they trained)."""
+    rows = []
+    for side, runs in by_side.items():
+        for run in runs:
+            m = read_json(Path(run.folder) / "manifest.json")
+            hw = m.get("hardware", {})
+            rows.append({
+                "side": side, "seed": int(run.seed), "wall_time_s": m.get("wall_time_s"),
+                "load_avg_1min": hw.get("load_avg_1min"), "processor": hw.get("processor"),
+                "started_utc": m.get("started_utc"), "command": m.get("command", ""),
+            })  # fmt: skip
+    return pd.DataFrame(rows).sort_values(["side", "seed"], ignore_index=True)
+
+
+def _f(x: float, digits: int = 2) -> str:
+    if not math.isfinite(float(x)):
+        return "NA"
+    return f"{x:,.0f}" if abs(x) >= 1000 else f"{x:.{digits}f}"
+
+
+def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
+    header = ["measure", "curve", LABEL["ours"], LABEL["parl"], "PARL - ours [95% CI]"]
+    header += ["margin (pooled sd)", "standardized [95% CI]", "verdict"]
+    rows = []
+    for _, r in df.iterrows():
+        side = [
+            f"{_f(r[f'{s}_mean'])} [{_f(r[f'{s}_mean_lo'])}, {_f(r[f'{s}_mean_hi'])}] "
+            f"({int(r[f'{s}_n'])} seeds)"
+            for s in SIDES
+        ]
+        rows.append([
+            MEASURES[r["measure"]], CURVES[r["curve"]], *side,
+            f"{_f(r['diff'])} [{_f(r['diff_lo'])}, {_f(r['diff_hi'])}]", _f(r["margin"]),
+            f"{_f(r['std_diff'])} [{_f(r['std_diff_lo'])}, {_f(r['std_diff_hi'])}]",
+            f"**{r['verdict']}**",
+        ])  # fmt: skip
+    speed = []
+    for s in SIDES:
+        w = walls[walls["side"] == s]["wall_time_s"].astype(float)
+        speed.append(f"{LABEL[s]}: {len(w)} runs, mean {w.mean():.0f} s" if len(w) else "")
+    parl_w = walls[walls["side"] == "parl"]["wall_time_s"].astype(float)
+    ours_w = walls[walls["side"] == "ours"]["wall_time_s"].astype(float)
+    ratio = parl_w.mean() / ours_w.mean() if len(parl_w) and len(ours_w) else math.nan
+    loads = walls[walls["side"] == "parl"]["load_avg_1min"].dropna().astype(float)
+    lines = [
+        "# PARL's own MADDPG against our port, end to end (`simple_tag`)",
+        "",
+        "PARL 2.2.1's `parl.algorithms.MADDPG` (PaddlePaddle 2.6.2) with PARL's example agent "
+        "(sequential updates, per-agent memories and indices) on our `paper_env` "
+        "`simple_tag`, against our MADDPG (batched, simultaneous updates) on the same scene "
+        "and settings (`results/benchmark/runs/simple_tag/maddpg/`), 25,000 episodes each.",
+        "",
+        RULES,
+        "",
+        _md_table(header, rows),
+        "**Wall time per run** (one thread each, two runs side by side on the 2-core "
+        f"machine): {'; '.join(x for x in speed if x)}; PARL / ours = **{_f(ratio)}x**"
+        + (
+            f". PARL's runs ran at a mean load average of {loads.mean():.1f} (2 is two runs "
+            "alone on the 2 cores; more means other work shared them, so the ratio is then "
+            "an upper bound)."
+            if len(loads)
+            else "."
+        ),
+        "",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def figure(by_side: dict[str, list[RunLog]], out_dir: Path) -> list[Path]:
+    """Both sides' window curves (mean and 95% band across seeds), one panel per curve."""
+    import seaborn as sns
+    from matplotlib.figure import Figure
+
+    colors = dict(zip(SIDES, sns.color_palette("colorblind", 2), strict=True))
+    fig = Figure(figsize=(12, 3.8), layout="constrained")
+    axes = fig.subplots(1, len(CURVES))
+    for ax, curve in zip(axes, CURVES, strict=True):
+        for side in SIDES:
+            runs = by_side[side]
+            if not runs:
+                continue
+            curves = np.stack([metrics.window_means(metrics.team_curves(r)[curve]) for r in runs])
+            rng = stats.rng_for(0, "parl_crosscheck_fig", curve, side)
+            mean, lo, hi = stats.curve_band(curves, rng)
+            x = metrics.window_ends(mean.size)
+            ax.plot(x, mean, color=colors[side], label=f"{LABEL[side]} ({len(runs)} seeds)")
+            ax.fill_between(x, lo, hi, color=colors[side], alpha=0.25, lw=0)
+        ax.set_title(f"simple_tag: {CURVES[curve]}")
+        ax.set_xlabel("episode")
+    axes[0].set_ylabel("return per episode (1,000-episode window mean)")
+    axes[0].legend(fontsize=8)
+    return _save(fig, out_dir, "fig_curves")
+
+
+def write(results: Path) -> list[Path]:
+    by_side = side_runs(results)
+    if not by_side["parl"]:
+        raise ValueError(f"no finished PARL run under {results}/parl_crosscheck/runs")
+    df, walls = crosscheck_table(by_side), wall_times(by_side)
+    out = Path(results) / "parl_crosscheck"
+    paths = [out / "table.csv", out / "wall_times.csv", out / "table.md"]
+    atomic_write_bytes(paths[0], _csv_bytes(df))
+    atomic_write_bytes(paths[1], _csv_bytes(walls))
+    atomic_write_bytes(paths[2], table_markdown(df, walls).encode())
+    return paths + figure(by_side, out)
