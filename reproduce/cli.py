@@ -240,6 +240,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how many (default: past the first learn round)")  # fmt: skip
     p.add_argument("--scratch", type=Path, default=None,
                    help="keep the rerun here (default: a temporary folder)")  # fmt: skip
+    p.add_argument("--against", type=Path, default=None, metavar="RERUN",
+                   help="compare a finished rerun folder of the same config instead of "
+                        "retraining")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     p = sub.add_parser("compare-rerun", help="a rerun results folder against the "
                        "committed runs of the same configs (markdown; exit 0 consistent, "
@@ -354,7 +357,8 @@ def _dispatch(args) -> int:
         return commands.study(args.command, args.step, args.results, args.jobs, args.quick,
                               args.seeds, only, args.launcher, args.address)  # fmt: skip
     if args.command == "verify-run":
-        return commands.verify_run(args.run, args.episodes, args.scratch, args.json)
+        return commands.verify_run(args.run, args.episodes, args.scratch, args.json,
+                                   args.against)  # fmt: skip
     if args.command == "compare-rerun":
         return commands.compare_rerun(args.other, args.results, args.out)
     if args.command == "stability":

@@ -184,11 +184,14 @@ def stability(step: str, results: Path, scene: str, fields: dict) -> int:
     return 0
 
 
-def verify_run(run: Path, episodes: int | None, scratch: Path | None, as_json: bool) -> int:
-    """Exit 0 if the retrained episodes are byte-identical to the committed ones, else 1."""
+def verify_run(
+    run: Path, episodes: int | None, scratch: Path | None, as_json: bool, rerun: Path | None
+) -> int:
+    """Exit 0 if the retrained episodes (or those of ``rerun``, an existing rerun folder)
+    are byte-identical to the committed ones, else 1."""
     from .run import verify_run as vr
 
-    result = vr.verify(run, episodes, scratch)
+    result = vr.against(run, rerun) if rerun is not None else vr.verify(run, episodes, scratch)
     print(json.dumps(result, indent=2) if as_json else vr.report(result))
     return vr.IDENTICAL if result["identical"] else vr.DIFFERS
 

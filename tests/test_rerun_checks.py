@@ -67,6 +67,18 @@ def test_verify_run_finds_the_difference_other_kernels_make(tmp_path):
     assert "capability DEFAULT" in res.stdout
 
 
+def test_verify_run_against_an_existing_rerun(tmp_path, capsys):
+    folder = _run(tmp_path / "committed")
+    copy = tmp_path / "rerun" / "seed0"
+    shutil.copytree(folder, copy)
+    capsys.readouterr()
+    assert main(["verify-run", str(folder), "--against", str(copy)]) == 0
+    assert "- rerun:" in capsys.readouterr().out
+    other = _run(tmp_path / "committed", seed=1)
+    assert main(["verify-run", str(folder), "--against", str(other)]) == 2
+    assert "another config" in capsys.readouterr().err
+
+
 def test_compare_returns_reports_where_and_how_much():
     a = np.zeros((10, 3), np.float32)
     b = a.copy()

@@ -111,6 +111,23 @@ def verify(folder: Path, episodes: int | None = None, scratch: Path | None = Non
     }
 
 
+def against(folder: Path, rerun: Path) -> dict:
+    """Compare a rerun that already exists (``rerun``, a finished run folder of the same
+    config) with ``folder``'s committed run, over all its episodes; no training."""
+    folder, rerun = Path(folder), Path(rerun)
+    cfg, other = load_config(folder), load_config(rerun)
+    if cfg.hash() != other.hash():
+        raise ValueError(f"--against {rerun} holds another config ({other.hash()}) than "
+                         f"{folder} ({cfg.hash()})")  # fmt: skip
+    committed, again = np.asarray(load_run(folder).returns), np.asarray(load_run(rerun).returns)
+    sides = {}
+    for side, f in (("committed", folder), ("here", rerun)):
+        m = read_json(f / "manifest.json")
+        sides[side] = {k: m.get(k, {}) for k in ("hardware", "versions")}
+    return {"run": str(folder), "rerun_folder": str(rerun), **compare_returns(committed, again),
+            **sides, "here_is": "rerun"}  # fmt: skip
+
+
 def report(result: dict) -> str:
     """The outcome in a line, then both machines."""
     if result["identical"]:
@@ -124,10 +141,11 @@ def report(result: dict) -> str:
             f"differs by {result['final_100_mean_diff']:+.3g}"
         )
     lines = [head]
-    for side in ("committed", "here"):
+    for side in ("committed", "here"):  # "here": this machine, or the rerun's manifest
         hw, v = result[side].get("hardware", {}), result[side].get("versions", {})
+        label = result.get("here_is", side) if side == "here" else side
         lines.append(
-            f"- {side}: {hw.get('processor') or '?'}, torch CPU capability "
+            f"- {label}: {hw.get('processor') or '?'}, torch CPU capability "
             f"{hw.get('cpu_capability') or 'not recorded'}, torch {v.get('torch', '?')}, "
             f"numpy {v.get('numpy', '?')}, python {v.get('python', '?')}"
         )
