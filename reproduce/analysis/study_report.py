@@ -55,6 +55,18 @@ def study_sections(results_dir: Path) -> list[str]:
             "",
             *stab.read_text().splitlines(),
         ]
+    parl = results_dir / "parl_crosscheck" / "table.md"
+    if parl.exists():
+        out += [
+            "",
+            "## PARL's own MADDPG against our port (simple_tag)",
+            "",
+            "PARL 2.2.1's `parl.algorithms.MADDPG` in PaddlePaddle 2.6.2 on our `simple_tag`, "
+            "against our MADDPG's benchmark runs of the same scene and settings. From "
+            "[parl_crosscheck/table.md](parl_crosscheck/table.md) (`reproduce parl-crosscheck "
+            "report`); curves: [parl_crosscheck/fig_curves.png](parl_crosscheck/fig_curves.png).",
+            *_body(parl),
+        ]
     bench = results_dir / "benchmark" / "table.md"
     if bench.exists():
         fig = results_dir / "benchmark" / "fig_benchmark.png"
