@@ -93,6 +93,23 @@ def test_committed_parl_runs_resolve_to_their_config_and_hash():
         assert settings.resolve(stored["seed"]) == stored, path
 
 
+def test_checkpoint_every_enters_config_and_hash_only_off_its_default():
+    """The runs started before ``checkpoint_every`` existed keep their config and hash."""
+    pinned = {0: "90fa96e748db95de", 1: "86abca3313722ee4"}
+    for seed, digest in pinned.items():
+        cfg = settings.resolve(seed)
+        assert cfg["config_hash"] == digest and "checkpoint_every" not in cfg
+        assert settings.resolve(seed, {"checkpoint_every": 5000}) == cfg
+        assert settings.checkpoint_every(cfg) == 5000
+    other = settings.resolve(0, {"checkpoint_every": 50})
+    assert other["checkpoint_every"] == settings.checkpoint_every(other) == 50
+    assert other["config_hash"] != pinned[0]
+    assert settings.config_hash({**settings.resolve(0), "checkpoint_every": 5000}) == pinned[0]
+    for bad, said in [(0, "checkpoint_every must be a positive integer"), (2.5, "must be int")]:
+        with pytest.raises(ValueError, match=said):
+            settings.resolve(0, {"checkpoint_every": bad})
+
+
 def test_another_configs_folder_is_refused(tmp_path):
     folder = settings.run_folder(tmp_path, 0)
     folder.mkdir(parents=True)
@@ -109,7 +126,7 @@ def test_the_driver_side_imports_no_torch():
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
-    for name in ("driver", "model", "agent"):  # need paddle: read, not imported here
+    for name in ("driver", "model", "agent", "checkpoint"):  # need paddle: read, not imported
         text = (ROOT / "reproduce/parl_crosscheck" / f"{name}.py").read_text()
         assert "import torch" not in text and "from agents" not in text
         assert "reproduce.run.train" not in text and "..run.train" not in text
@@ -190,6 +207,41 @@ def test_parl_driver_and_our_trainer_write_the_same_kind_of_run(tmp_path, capsys
     assert launcher.train(a, [0], 1, SETS, venv=py.parent.parent) == 0
     assert (parl.folder / "manifest.json").read_bytes() == before
     assert "seed 0: finished, skipped" in capsys.readouterr().out
+
+
+def test_an_interrupted_parl_run_resumes_bit_for_bit(tmp_path):
+    """120 episodes straight through, and the same run crashed (``--stop-after``) after 60
+    episodes, 10 past its checkpoint at 50, then resumed: the same returns, bit for bit.
+    Learning starts at episode 21, so the checkpoint holds Adam's state and a replay."""
+    py = _need_parl()
+    sets = SETS[1:] + ["episodes=120", "checkpoint_every=50"]
+    env = {**os.environ, **launcher.THREAD_ENV}
+
+    def driver(results, *extra):
+        cmd = launcher.command(py, 0, results, sets) + list(extra)
+        out = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stdout + out.stderr
+        return out.stdout.splitlines()[-1].split()[0]  # PARL logs to stdout before it
+
+    straight, crashed = tmp_path / "straight", tmp_path / "crashed"
+    assert driver(straight) == "trained"  # one at a time: the two cores are busy
+    assert driver(crashed, "--stop-after", "60") == "stopped"
+    folder = settings.run_folder(crashed, 0)
+    assert (folder / "resume.pkl").exists() and not (folder / "manifest.json").exists()
+    assert settings.read_state(folder, settings.resolve(0, settings.parse_set(sets))) == (
+        "unfinished"
+    )
+    assert driver(crashed) == "trained"
+    runs = [load_run(settings.run_folder(r, 0)) for r in (straight, crashed)]
+    np.testing.assert_array_equal(runs[0].returns, runs[1].returns)
+    assert runs[0].returns.shape == (120, 4)
+    m = [json.loads((r.folder / "manifest.json").read_text()) for r in runs]
+    rounds = (120 * 25 - (LEARN_START // 100 + 1) * 100) // 100 + 1
+    assert m[0]["learn_rounds"] == m[1]["learn_rounds"] == rounds
+    assert m[0]["env_steps"] == m[1]["env_steps"] == 120 * 25
+    assert (m[0]["resumes"], m[1]["resumes"]) == (0, 1)
+    assert m[1]["wall_time_s"] > 0 and m[1]["config_hash"] == m[0]["config_hash"]
+    assert not any((r.folder / "resume.pkl").exists() for r in runs)
 
 
 # ---------------------------------------------------------------- the report (no paddle)

@@ -19,7 +19,11 @@ agent's ``learn(agents)`` runs, in index order. Where our loop and PARL 2.2.1's
   trainers see the same scenes; ``random``, ``numpy`` (PARL's minibatch index) and
   ``paddle.seed`` (initial weights, every Gumbel draw) are seeded with the seed.
 
-A finished run folder is skipped; an unfinished one (a crash) restarts from scratch.
+Every ``checkpoint_every`` episodes (5,000) the run's whole state goes to
+``<run folder>/resume.pkl`` (``checkpoint.py``). A finished run folder is skipped; an
+unfinished one (a crash, an ended session) resumes from its last checkpoint, bit for bit,
+or restarts from scratch where it has none; the manifest counts the ``resumes`` and sums
+the sittings' wall time. A folder of another config's run is refused.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from gymnasium import spaces  # noqa: E402
 from paper_env import SceneParallelEnv  # noqa: E402
 
 from ..run.runlog import run_lock  # noqa: E402
-from . import runfolder, settings  # noqa: E402
+from . import checkpoint, runfolder, settings  # noqa: E402
 from .agent import MAAgent  # noqa: E402
 from .model import MAModel  # noqa: E402
 
@@ -89,8 +93,22 @@ def seed_everything(seed: int) -> None:
     paddle.seed(seed)
 
 
-def train(cfg: dict, label: str = "", progress_every: int = 1000) -> dict:
-    """The run's returns ``[episodes, agents]``, agent names, learn rounds and env steps."""
+def train(
+    cfg: dict,
+    label: str = "",
+    progress_every: int = 1000,
+    folder: Path | None = None,
+    resume: dict | None = None,
+    provenance: dict | None = None,
+    stop_after: int | None = None,
+) -> dict | None:
+    """The run's returns ``[episodes, agents]``, agent names, learn rounds, env steps, wall
+    time and resumes; ``None`` where ``stop_after`` ended it. With a ``folder`` it writes
+    ``resume.pkl`` every ``checkpoint_every`` episodes (``provenance``: the first
+    sitting's, stored there); ``resume``: the state of ``checkpoint.load`` to go on from.
+    ``stop_after`` ends the sitting after that many episodes of it as a crash would,
+    writing nothing after the last checkpoint (tests use it)."""
+    started = time.time()
     paddle.set_device("cpu")
     seed_everything(cfg["seed"])
     env = SceneParallelEnv(settings.EXPERIMENT, config=cfg["env"])
@@ -99,57 +117,87 @@ def train(cfg: dict, label: str = "", progress_every: int = 1000) -> dict:
     act_dims = [env.action_space(n).shape[0] for n in names]
     agents = build_agents(cfg, obs_dims, act_dims)
     as_done = cfg["maddpg"]["truncation_as_done"]
-    episodes = cfg["episodes"]
+    episodes, every = cfg["episodes"], settings.checkpoint_every(cfg)
     returns = np.zeros((episodes, len(names)))
-    env_steps = learn_rounds = 0
+    env_steps = learn_rounds = first = resumes = 0
+    wall_before = 0.0
     loads = []  # the machine's 1-minute load average every 1,000 episodes: wall times
+    draws = checkpoint.UniformDraws()
+    if resume is not None:
+        draws = checkpoint.restore(resume, agents, env, folder / runfolder.RESUME)
+        first = resume["episode"]
+        returns[:first] = resume["returns"]
+        learn_rounds, env_steps = resume["learn_rounds"], resume["env_steps"]
+        loads, wall_before = list(resume["loads"]), resume["wall_s"]
+        resumes, provenance = resume["resumes"] + 1, resume["provenance"]
+        print(f"{label}: resumed at episode {first:,} (sitting {resumes + 1})",
+              file=sys.stderr, flush=True)  # fmt: skip
     t0 = time.time()
-    for episode in range(episodes):
-        seed = settings.env_seed(cfg["seed"]) if episode == 0 else None
-        obs_n, _ = env.reset(seed=seed)
-        total = np.zeros(len(names))
-        while env.agents:
-            action_n = [agent.sample(obs_n[n]) for agent, n in zip(agents, names, strict=True)]
-            actions = dict(zip(names, action_n, strict=True))
-            next_obs_n, rew_n, term_n, trunc_n, _ = env.step(actions)
-            for i, (agent, n) in enumerate(zip(agents, names, strict=True)):
-                done = term_n[n] or (as_done and trunc_n[n])
-                agent.add_experience(obs_n[n], action_n[i], rew_n[n], next_obs_n[n], done)
-            total += [rew_n[n] for n in names]
-            obs_n = next_obs_n
-            env_steps += 1
-            updated = [agent.learn(agents) is not None for agent in agents]  # index order
-            learn_rounds += updated[0]
-        returns[episode] = total
-        done_eps = episode + 1
-        if done_eps % 1000 == 0 and hasattr(os, "getloadavg"):
-            loads.append(os.getloadavg()[0])
-        if progress_every and done_eps % progress_every == 0 and done_eps < episodes:
-            rate = done_eps / max(time.time() - t0, 1e-9)
-            print(f"{label}: episode {done_eps:,}/{episodes:,} ({100 * done_eps // episodes}%), "
-                  f"{rate:.1f} episodes/s, ETA {(episodes - done_eps) / rate / 60:.1f} min",
-                  file=sys.stderr, flush=True)  # fmt: skip
+    with draws:
+        for episode in range(first, episodes):
+            seed = settings.env_seed(cfg["seed"]) if episode == 0 else None
+            obs_n, _ = env.reset(seed=seed)
+            total = np.zeros(len(names))
+            while env.agents:
+                action_n = [a.sample(obs_n[n]) for a, n in zip(agents, names, strict=True)]
+                actions = dict(zip(names, action_n, strict=True))
+                next_obs_n, rew_n, term_n, trunc_n, _ = env.step(actions)
+                for i, (agent, n) in enumerate(zip(agents, names, strict=True)):
+                    done = term_n[n] or (as_done and trunc_n[n])
+                    agent.add_experience(obs_n[n], action_n[i], rew_n[n], next_obs_n[n], done)
+                total += [rew_n[n] for n in names]
+                obs_n = next_obs_n
+                env_steps += 1
+                updated = [agent.learn(agents) is not None for agent in agents]  # index order
+                learn_rounds += updated[0]
+            returns[episode] = total
+            done_eps = episode + 1
+            if done_eps % 1000 == 0 and hasattr(os, "getloadavg"):
+                loads.append(os.getloadavg()[0])
+            if folder is not None and done_eps % every == 0 and done_eps < episodes:
+                checkpoint.save(folder, cfg, agents, env, draws, {
+                    "episode": done_eps, "returns": returns[:done_eps],
+                    "learn_rounds": int(learn_rounds), "env_steps": env_steps, "loads": loads,
+                    "wall_s": wall_before + time.time() - started, "resumes": resumes,
+                    "provenance": provenance,
+                })  # fmt: skip
+            if stop_after is not None and done_eps - first >= stop_after and done_eps < episodes:
+                return None
+            if progress_every and done_eps % progress_every == 0 and done_eps < episodes:
+                rate = (done_eps - first) / max(time.time() - t0, 1e-9)
+                pct = 100 * done_eps // episodes
+                print(f"{label}: episode {done_eps:,}/{episodes:,} ({pct}%), "
+                      f"{rate:.1f} episodes/s, ETA {(episodes - done_eps) / rate / 60:.1f} min",
+                      file=sys.stderr, flush=True)  # fmt: skip
     load = round(float(np.mean(loads)), 2) if loads else None
     return {"returns": returns, "names": names, "learn_rounds": int(learn_rounds),
-            "env_steps": env_steps, "load_avg_1min": load}  # fmt: skip
+            "env_steps": env_steps, "load_avg_1min": load,
+            "wall_s": wall_before + time.time() - started, "resumes": resumes}  # fmt: skip
 
 
-def run(seed: int, results: Path, overrides: dict | None = None) -> tuple[Path, str]:
-    """Train (or skip) one run; returns its folder and ``trained`` or ``skipped``."""
+def run(
+    seed: int, results: Path, overrides: dict | None = None, stop_after: int | None = None
+) -> tuple[Path, str]:
+    """Train, resume (from ``resume.pkl``) or skip one run; returns its folder and
+    ``trained``, ``skipped`` or (``stop_after``) ``stopped``."""
     cfg = settings.resolve(seed, overrides)
     folder = settings.run_folder(results, seed)
     if settings.read_state(folder, cfg) == "finished":
         return folder, "skipped"
     with run_lock(folder):
-        if settings.read_state(folder, cfg) == "finished":
+        state = settings.read_state(folder, cfg)
+        if state == "finished":
             return folder, "skipped"
-        prov = runfolder.start(folder, cfg)
-        started = time.time()
+        resume = checkpoint.load(folder, cfg) if state == "unfinished" else None
+        prov = resume["provenance"] if resume else runfolder.start(folder, cfg)
         label = f"{settings.EXPERIMENT}/{settings.FOLDER_METHOD}/seed{seed}"
-        out = train(cfg, label)
-        runfolder.finish(folder, cfg, prov, out["returns"], out["names"],
-                         time.time() - started, out["learn_rounds"], out["env_steps"],
-                         out["load_avg_1min"])  # fmt: skip
+        out = train(cfg, label, folder=folder, resume=resume, provenance=prov,
+                    stop_after=stop_after)  # fmt: skip
+        if out is None:
+            return folder, "stopped"
+        runfolder.finish(folder, cfg, prov, out["returns"], out["names"], out["wall_s"],
+                         out["learn_rounds"], out["env_steps"], out["load_avg_1min"],
+                         out["resumes"])  # fmt: skip
     return folder, "trained"
 
 
@@ -161,12 +209,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=None, help="default 25,000")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a setting, e.g. maddpg.learn_start=1000")  # fmt: skip
+    p.add_argument("--stop-after", type=int, default=None, metavar="N",
+                   help="end after N episodes of this sitting, as a crash (tests)")  # fmt: skip
     args = p.parse_args(argv)
     try:
         overrides = settings.parse_set(args.set)
         if args.episodes is not None:
             overrides["episodes"] = args.episodes
-        folder, what = run(args.seed, args.results, overrides)
+        folder, what = run(args.seed, args.results, overrides, args.stop_after)
     except (ValueError, RuntimeError, OSError) as err:
         print(f"parl driver: error: {err}", file=sys.stderr)
         return 2

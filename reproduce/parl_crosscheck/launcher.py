@@ -2,7 +2,8 @@
 
 Each run is one subprocess of ``.parl-venv/bin/python -m reproduce.parl_crosscheck.driver``
 with one thread (``OMP_NUM_THREADS=1`` and the like), at most ``jobs`` at a time, started
-in seed order; finished seeds are skipped (an unfinished one restarts from scratch).
+in seed order; finished seeds are skipped (an unfinished one resumes from its
+``resume.pkl``, or restarts from scratch where it has none).
 """
 
 from __future__ import annotations

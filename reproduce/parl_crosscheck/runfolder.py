@@ -1,7 +1,8 @@
 """The PARL run's folder in our run format (``reproduce/run/runlog.py``): ``config.json``,
-``returns.npz``, ``manifest.json``, each written atomically with runlog's torch-free
-helpers. The manifest's provenance follows ``reproduce/run/train.py``'s (commit and dirty
-flag of the checkout without ``results/``, versions, hardware), without importing torch."""
+``returns.npz``, ``manifest.json``, and while it trains ``resume.pkl`` (``checkpoint.py``),
+each written atomically with runlog's torch-free helpers. The manifest's provenance
+follows ``reproduce/run/train.py``'s (commit and dirty flag of the checkout without
+``results/``, versions, hardware), without importing torch."""
 
 from __future__ import annotations
 
@@ -19,6 +20,9 @@ from ..run.runlog import atomic_write_json, save_returns, teams_of
 
 CHECKOUT = Path(__file__).resolve().parents[2]
 """The checkout this code was loaded from (its commit is the run's provenance)."""
+RESUME = "resume.pkl"
+"""An unfinished run's state at its last checkpoint (``checkpoint.py``); removed when the
+run finishes."""
 
 
 def utc_now() -> str:
@@ -97,9 +101,10 @@ def command() -> str:
 
 
 def start(folder: Path, cfg: dict) -> dict:
-    """Write ``config.json``; returns the provenance of the start."""
+    """Write ``config.json`` of a run started from scratch (one without a resume file);
+    returns the provenance of the start."""
     folder.mkdir(parents=True, exist_ok=True)
-    for stale in ("returns.npz", "manifest.json"):  # an unfinished run restarts from scratch
+    for stale in ("returns.npz", "manifest.json", RESUME):
         if (folder / stale).exists():
             (folder / stale).unlink()
     atomic_write_json(folder / "config.json", cfg)
@@ -117,10 +122,14 @@ def finish(
     learn_rounds: int,
     env_steps: int,
     load_avg: float | None = None,
+    resumes: int = 0,
 ) -> None:
-    """``returns.npz`` then ``manifest.json`` (written last: it marks the run finished).
-    ``load_avg``: the machine's mean 1-minute load average while it trained (2 runs side by
-    side on 2 cores read about 2; more means something else shared the cores)."""
+    """``returns.npz`` then ``manifest.json`` (written last: it marks the run finished),
+    then ``resume.pkl`` is removed. ``start_prov``: the provenance of the first sitting.
+    ``wall_s`` sums the sittings, each up to its last checkpoint (work redone after a crash
+    is not counted), as our torch manifests; ``resumes`` counts the sittings after the
+    first. ``load_avg``: the machine's mean 1-minute load average while it trained (2 runs
+    side by side on 2 cores read about 2; more means something else shared the cores)."""
     save_returns(folder, np.asarray(returns, np.float32), agent_names, teams_of(agent_names))
     commit, dirty = code_identity()
     atomic_write_json(
@@ -144,6 +153,7 @@ def finish(
             "finished_dirty": dirty,
             "started_utc": start_prov["utc"],
             "finished_utc": utc_now(),
-            "resumes": 0,
+            "resumes": resumes,
         },
     )
+    (Path(folder) / RESUME).unlink(missing_ok=True)

@@ -3,6 +3,10 @@
 Imports neither torch nor paddle, so the launcher (main venv) and the driver (``.parl-venv``)
 share it. The learner's keys carry the names of our ``maddpg`` config (``agents/config.py``)
 so one ``--set maddpg.learn_start=...`` means the same thing to both trainers.
+
+``checkpoint_every`` (the driver's cadence of ``resume.pkl``) is in the resolved settings,
+their ``config.json`` and their hash only where it is not its default (5,000, as our torch
+runs): the runs started before it existed keep their config and hash.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ DEFAULTS: dict[str, Any] = {
     "seed": 0,
     "episodes": 25000,
     "window": 1000,
+    "checkpoint_every": 5000,  # episodes; dropped from the resolved settings at this value
     "env": {},
     "maddpg": {
         # examples/MADDPG/train.py (PARL 2.2.1) and parl.algorithms.MADDPG's arguments
@@ -100,7 +105,7 @@ def resolve(seed: int, overrides: dict | None = None) -> dict:
         raise ValueError(f"settings {taken} are fixed by the driver")
     cfg = _merge(DEFAULTS, overrides)
     cfg["seed"] = int(seed)
-    for key in ("episodes", "window"):
+    for key in ("episodes", "window", "checkpoint_every"):
         if not isinstance(cfg[key], int) or cfg[key] < 1:
             raise ValueError(f"{key} must be a positive integer, got {cfg[key]!r}")
     m = cfg["maddpg"]
@@ -110,8 +115,15 @@ def resolve(seed: int, overrides: dict | None = None) -> dict:
     cfg["env"] = make_config(EXPERIMENT, {**ENV, **cfg["env"]}).to_dict()
     if not cfg["env"]["continuous_actions"]:
         raise ValueError("the driver executes the Gumbel-softmax vector: continuous_actions true")
+    if cfg["checkpoint_every"] == DEFAULTS["checkpoint_every"]:
+        del cfg["checkpoint_every"]  # the config (and hash) of the runs from before it
     cfg["config_hash"] = config_hash(cfg)
     return cfg
+
+
+def checkpoint_every(cfg: dict) -> int:
+    """The run's checkpoint cadence in episodes (absent from a config at its default)."""
+    return int(cfg.get("checkpoint_every", DEFAULTS["checkpoint_every"]))
 
 
 def env_seed(seed: int):
@@ -123,7 +135,14 @@ def env_seed(seed: int):
 
 
 def config_hash(cfg: dict) -> str:
-    d = {k: v for k, v in cfg.items() if k != "config_hash"}
+    """The first 16 hex digits of the settings' SHA-256, without ``config_hash`` and
+    without ``checkpoint_every`` at its default."""
+    default = DEFAULTS["checkpoint_every"]
+    d = {
+        k: v
+        for k, v in cfg.items()
+        if k != "config_hash" and not (k == "checkpoint_every" and v == default)
+    }
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -136,8 +155,9 @@ def run_folder(results: Path, seed: int) -> Path:
 
 
 def read_state(folder: Path, cfg: dict) -> str:
-    """``finished``, ``unfinished`` (a config, no finished manifest: restarts from scratch),
-    ``missing``; raises ``ValueError`` if the folder holds another config's run."""
+    """``finished``, ``unfinished`` (a config, no finished manifest: the driver resumes it
+    from its ``resume.pkl``, or restarts it from scratch where it has none), ``missing``;
+    raises ``ValueError`` if the folder holds another config's run."""
     cfg_path, manifest = Path(folder) / "config.json", Path(folder) / "manifest.json"
     if not cfg_path.exists():
         return "missing"
