@@ -25,11 +25,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
 
+from . import overrides
 from .protocol import BENCHMARKS, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, SEEDS
 
 DEFAULT_SEEDS = f"{min(SEEDS)}-{max(SEEDS)}"
@@ -58,21 +58,10 @@ def parse_seeds(text: str) -> list[int]:
 
 def parse_set(items: list[str]) -> dict:
     """``--set maddpg.batch_size=64 --set env.arena=open`` -> nested overrides (JSON values)."""
-    out: dict = {}
-    for item in items:
-        if "=" not in item:
-            raise SystemExit(f"--set expects key=value, got {item!r}")
-        key, raw = item.split("=", 1)
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        node = out
-        parts = key.split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return out
+    try:
+        return overrides.parse_set(items)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
 
 
 def _choices(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:

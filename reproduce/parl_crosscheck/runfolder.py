@@ -6,20 +6,17 @@ follows ``reproduce/run/train.py``'s (commit and dirty flag of the checkout with
 
 from __future__ import annotations
 
-import functools
 import os
 import platform
-import subprocess
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
+from ..run.identity import CHECKOUT, code_identity, cpu_model
 from ..run.runlog import atomic_write_json, save_returns, teams_of
 
-CHECKOUT = Path(__file__).resolve().parents[2]
-"""The checkout this code was loaded from (its commit is the run's provenance)."""
 RESUME = "resume.pkl"
 """An unfinished run's state at its last checkpoint (``checkpoint.py``); removed when the
 run finishes."""
@@ -27,26 +24,6 @@ run finishes."""
 
 def utc_now() -> str:
     return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-
-
-def _git(*args: str) -> str:
-    try:
-        out = subprocess.run(
-            ["git", *args], capture_output=True, text=True, timeout=10, cwd=CHECKOUT
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return ""
-
-
-@functools.cache
-def code_identity() -> tuple[str, bool | None]:
-    """(commit, dirty) as ``reproduce.run.train.code_identity`` takes them."""
-    if os.environ.get("REPRODUCE_COMMIT"):
-        dirty = {"true": True, "false": False}.get(os.environ.get("REPRODUCE_DIRTY", ""))
-        return os.environ["REPRODUCE_COMMIT"], dirty
-    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
-    return _git("rev-parse", "HEAD"), bool(status)
 
 
 def versions() -> dict:
@@ -67,21 +44,11 @@ def _hardware() -> dict:
     threads = os.environ.get("OMP_NUM_THREADS")
     return {
         "machine": platform.machine(),
-        "processor": platform.processor() or _cpu_model(),
+        "processor": platform.processor() or cpu_model(),
         "cpus": os.cpu_count(),
         "omp_threads": int(threads) if threads and threads.isdigit() else None,
         "device": "cpu",
     }
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return ""
 
 
 def command() -> str:

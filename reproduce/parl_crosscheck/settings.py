@@ -17,6 +17,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ..overrides import parse_set  # noqa: F401  (the launcher and driver use settings.parse_set)
+
 METHOD = "parl_maddpg"
 EXPERIMENT = "simple_tag"
 FOLDER_METHOD = "parl"
@@ -53,25 +55,6 @@ DEFAULTS: dict[str, Any] = {
 }
 FIXED = {"method", "experiment", "seed"}
 FIXED_MADDPG = {"update_order", "target_action", "independent_indices"}
-
-
-def parse_set(items: list[str]) -> dict:
-    """``--set maddpg.batch_size=64`` -> nested overrides (JSON values), as ``reproduce``'s."""
-    out: dict = {}
-    for item in items:
-        if "=" not in item:
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        key, raw = item.split("=", 1)
-        try:
-            value = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
-        node = out
-        parts = key.split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return out
 
 
 def _merge(base: dict, over: dict, where: str = "") -> dict:

@@ -9,11 +9,9 @@ overwritten) when asked with a different one.
 
 from __future__ import annotations
 
-import functools
 import io
 import os
 import platform
-import subprocess
 import sys
 import time
 from datetime import UTC, datetime
@@ -28,6 +26,7 @@ from paper_env import VectorEnv
 from . import tensorboard_log
 from .config import ExperimentConfig
 from .evaluate import evaluate
+from .identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, cpu_model
 from .loop import run_episode
 from .manifest_paths import relative_command
 from .runlog import (
@@ -316,37 +315,6 @@ def manifest(
     }
 
 
-CHECKOUT = Path(__file__).resolve().parents[2]
-"""The checkout this code was loaded from, the folder holding ``reproduce/`` (its git
-commit is the runs' provenance; its whole tree but ``results/`` decides "dirty")."""
-
-
-def _git(*args: str) -> str:
-    try:
-        out = subprocess.run(
-            ["git", *args], capture_output=True, text=True, timeout=10, cwd=CHECKOUT
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return ""
-
-
-@functools.cache
-def code_identity() -> tuple[str, bool | None]:
-    """(commit, dirty) of the code this process runs, taken when its first run starts and
-    kept for the process's life: a commit made later (e.g. of finished results while
-    ``reproduce all`` runs) does not change the code a process has loaded. results/ is data
-    the pipeline writes, not code: regenerated tables do not make it dirty. Where the
-    checkout is not at hand, ``REPRODUCE_COMMIT`` / ``REPRODUCE_DIRTY`` say: the Docker
-    image (the commit baked in at build) and Ray workers (the driver's,
-    reproduce/run/launch_ray.py); dirty is None when the builder did not say."""
-    if os.environ.get("REPRODUCE_COMMIT"):
-        dirty = {"true": True, "false": False}.get(os.environ.get("REPRODUCE_DIRTY", ""))
-        return os.environ["REPRODUCE_COMMIT"], dirty
-    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results")
-    return _git("rev-parse", "HEAD"), bool(status)
-
-
 def provenance(device: str = "cpu") -> dict:
     """The code (``code_identity``), versions and hardware of this process."""
     import pettingzoo
@@ -364,43 +332,14 @@ def provenance(device: str = "cpu") -> dict:
         },
         "hardware": {
             "machine": platform.machine(),
-            "processor": platform.processor() or _cpu_model(),
+            "processor": platform.processor() or cpu_model(),
             "cpus": os.cpu_count(),
             "torch_threads": torch.get_num_threads(),
             "device": device,
             # the kernels torch picked for this CPU (AVX512, AVX2, ...): runs are
             # byte-identical only between processes that agree on it and on MKL's
             "cpu_capability": torch.backends.cpu.get_cpu_capability(),
-            "cpu_isa": _cpu_isa(),
+            "cpu_isa": cpu_isa(),
             "kernel_env": {k: os.environ[k] for k in KERNEL_ENV if k in os.environ},
         },
     }
-
-
-KERNEL_ENV = ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS",
-              "NPY_DISABLE_CPU_FEATURES")  # fmt: skip
-"""Settings that make torch, MKL or numpy pick other kernels (``tests/benchmarks/cpu_bits.py``)."""
-ISA_FLAGS = ("avx2", "fma", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile")
-
-
-def _cpu_isa() -> list[str]:
-    """The vector instruction sets this CPU reports (Linux), of those MKL and torch pick
-    kernels by."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("flags"):
-                flags = set(line.split(":", 1)[1].split())
-                return [f for f in ISA_FLAGS if f in flags]
-    except OSError:
-        pass
-    return []
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return ""
