@@ -132,7 +132,7 @@ def wall_times(by_side: dict[str, list[RunLog]]) -> pd.DataFrame:
 def _f(x: float, digits: int = 2) -> str:
     if not math.isfinite(float(x)):
         return "NA"
-    return f"{x:,.0f}" if abs(x) >= 1000 else f"{x:.{digits}f}"
+    return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.{digits}f}"
 
 
 def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
