@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from reproduce.cli import main, main_all
 from reproduce.commands import resolve
@@ -121,6 +122,10 @@ def test_interrupted_run_resumes_to_the_same_result(tmp_path):
     assert (first["resumes"], second["resumes"]) == (0, 1)
     for m in (first, second):
         assert m["started_utc"] <= m["finished_utc"] and m["finished_utc"].endswith("Z")
+    # every sitting's CPU kernels are recorded; one machine, so nothing is flagged
+    cap = torch.backends.cpu.get_cpu_capability()
+    assert (first["cpu_capabilities"], second["cpu_capabilities"]) == ([cap], [cap, cap])
+    assert not first["cpu_capability_changed"] and not second["cpu_capability_changed"]
 
 
 def test_killed_process_resumes_to_the_same_result(tmp_path):

@@ -48,21 +48,9 @@ from . import tensorboard_log
 from .any_env import SPEC, ParallelVectorEnv
 from .config import _merge
 from .evaluate import EVAL_SEED_OFFSET
-from .loop import env_actions, run_episode
+from .loop import env_actions
 from .runlog import TEAMS, RunState, run_lock, teams_of
-from .train import (
-    LEARN_COLUMNS,
-    _bar,
-    _crossed,
-    _finish,
-    _half,
-    _learn_row,
-    _Lines,
-    _save_policy,
-    make_agent,
-    prepare,
-    provenance,
-)
+from .train import LEARN_COLUMNS, _finish, make_agent, prepare, provenance, run_loop
 
 FOLDER = "env_runs"
 
@@ -195,49 +183,12 @@ def _train(cfg, env, folder: Path, progress: bool, stop_after, results: Path) ->
         state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
     else:
         state = RunState(provenance={**provenance(str(agent.device)), **_package(cfg)})
-    bar = _bar(cfg, state.episode, progress)
-    lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
-    wall_before, done_this_call = state.wall_s, 0
     curves = curve_members(env.agent_names)
     board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
-
-    def wall() -> float:
-        return wall_before + time.time() - started
-
-    while state.episode < cfg.episodes:
-        episode = state.episode
-
-        def log(stats, episode=episode) -> None:
-            state.learn.append(_learn_row(episode, stats, team_rows))
-
-        state.returns.extend(run_episode(agent, env, log))
-        state.episode += 1
-        done_this_call += 1
-        if bar is not None:
-            bar.update(1)
-        lines.update(state.episode)
-        board.update(state, wall)
-        before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
-        if before < _half(cfg) <= after:
-            _save_policy(agent, folder / "policy_mid.pt")
-        if _crossed(before, after, cfg.eval_every) and unfinished:
-            state.evals.append({"episode": after, **evaluate(agent, cfg, cfg.eval_episodes)})
-            board.evaluation(after, state.evals[-1])
-        interrupted = stop_after is not None and done_this_call >= stop_after and unfinished
-        if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
-            state.wall_s = wall()
-            state.checkpoint(folder, agent, env)
-        if interrupted:
-            break
-    if bar is not None:
-        bar.close()
-    if state.episode < cfg.episodes:  # stop_after
-        board.close()
+    final = run_loop(cfg, agent, env, folder, state, board, team_rows, evaluate, progress,
+                     stop_after, started)  # fmt: skip
+    if final is None:  # stop_after
         return folder
-    final = evaluate(agent, cfg, cfg.final_scenes)
-    state.wall_s = wall()
-    board.evaluation(cfg.episodes, final, final=True)
-    board.close()
     _finish(folder, cfg, agent, env, state, final)
     return folder
 

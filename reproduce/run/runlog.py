@@ -289,12 +289,17 @@ class RunState:
         agent.load_state_dict(ck["agent"])
         env.rng.bit_generator.state = ck["env_rng"]
         learn = [r + [float("nan")] * (n_columns - len(r)) for r in ck["learn"]]
+        provenance = ck["provenance"]
+        # each sitting's CPU kernels: a run resumed on another kind mixes two numerics
+        provenance.setdefault("resumed_cpu_capabilities", []).append(
+            torch.backends.cpu.get_cpu_capability()
+        )
         return cls(
             returns=list(ck["returns"]),
             learn=learn,
             evals=ck["evals"],
             episode=ck["episode"],
             wall_s=ck["wall_s"],
-            provenance=ck["provenance"],
+            provenance=provenance,
             resumes=ck.get("resumes", 0) + 1,
         )

@@ -107,18 +107,30 @@ def _train(
     team_rows = _team_rows(teams_of(env.agent_names))
     if status == "resume":
         state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
-        # each sitting's CPU kernels: a run resumed on another kind mixes two numerics
-        state.provenance.setdefault("resumed_cpu_capabilities", []).append(
-            torch.backends.cpu.get_cpu_capability()
-        )
     else:
         state = RunState(provenance=provenance(str(agent.device)))  # the code starting it
-    bar = _bar(cfg, state.episode, progress)
-    lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
-    wall_before, done_this_call = state.wall_s, 0
     red = getattr(cfg.scene_config(), "eq11_targets", "all") == "red"  # D28
     curves = tensorboard_log.d21_members(env.agent_names, teams_of(env.agent_names), red)
     board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
+    final = run_loop(cfg, agent, env, folder, state, board, team_rows, _evaluate, progress,
+                     stop_after, started)  # fmt: skip
+    if final is None:
+        return folder
+    _finish(folder, cfg, agent, env, state, final)
+    return folder
+
+
+def run_loop(
+    cfg, agent, env, folder, state, board, team_rows, evaluate_fn, progress, stop_after, started
+) -> dict | None:
+    """Table 2's loop from ``state`` on, one episode of every world at a time (the paper
+    scenes' runs and ``--env`` runs alike): returns, learn rows, the mid-training policy,
+    periodic evaluations, checkpoints, TensorBoard; then the final evaluation, returned
+    with ``state.wall_s`` set. ``None`` when ``stop_after`` interrupted it (checkpointed)."""
+    worlds = getattr(cfg, "n_worlds", 1)
+    bar = _bar(cfg, state.episode, progress)
+    lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
+    wall_before, done_this_call = state.wall_s, 0
 
     def wall() -> float:
         return wall_before + time.time() - started
@@ -129,19 +141,18 @@ def _train(
         def log(stats, episode=episode) -> None:
             state.learn.append(_learn_row(episode, stats, team_rows))
 
-        ep_return = run_episode(agent, env, log)
-        state.returns.extend(ep_return)
-        state.episode += cfg.n_worlds
-        done_this_call += cfg.n_worlds
+        state.returns.extend(run_episode(agent, env, log))
+        state.episode += worlds
+        done_this_call += worlds
         if bar is not None:
-            bar.update(cfg.n_worlds)
+            bar.update(worlds)
         lines.update(state.episode)
         board.update(state, wall)
         before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
         if before < _half(cfg) <= after:  # once: the final episode is a multiple of it too
             _save_policy(agent, folder / "policy_mid.pt")
         if _crossed(before, after, cfg.eval_every) and unfinished:
-            state.evals.append({"episode": after, **_evaluate(agent, cfg, cfg.eval_episodes)})
+            state.evals.append({"episode": after, **evaluate_fn(agent, cfg, cfg.eval_episodes)})
             board.evaluation(after, state.evals[-1])
         interrupted = stop_after is not None and done_this_call >= stop_after and unfinished
         if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
@@ -151,15 +162,14 @@ def _train(
             if bar is not None:
                 bar.close()
             board.close()
-            return folder
+            return None
     if bar is not None:
         bar.close()
-    final = _evaluate(agent, cfg, cfg.final_scenes)
+    final = evaluate_fn(agent, cfg, cfg.final_scenes)
     state.wall_s = wall()
     board.evaluation(cfg.episodes, final, final=True)
     board.close()
-    _finish(folder, cfg, agent, env, state, final)
-    return folder
+    return final
 
 
 # ----------------------------------------------------------------------------------
