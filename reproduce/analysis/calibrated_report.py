@@ -41,8 +41,20 @@ def _rate_cell(pr: pd.DataFrame) -> str:
     )
 
 
-def calibration_sections(results_dir: Path, default: dict[str, pd.DataFrame]) -> list[str]:
-    """Markdown lines, or ``[]`` without ``calibration/table.md``."""
+def calibrated_tables(results_dir: Path) -> dict[str, pd.DataFrame] | None:
+    """The calibrated protocol's tables (``compute_tables`` of its finished runs), or
+    ``None`` where the results folder holds no calibrated runs."""
+    runs_root = cal.calibrated_root(results_dir) / "runs"
+    return compute_tables(finished_runs(runs_root)) if runs_root.exists() else None
+
+
+def calibration_sections(
+    results_dir: Path,
+    default: dict[str, pd.DataFrame],
+    calibrated: dict[str, pd.DataFrame] | None = None,
+) -> list[str]:
+    """Markdown lines, or ``[]`` without ``calibration/table.md``; ``calibrated``: the
+    calibrated protocol's tables when the caller has them (else computed here)."""
     results_dir = Path(results_dir)
     sel_path = results_dir / "calibration" / "selection.json"
     if not (results_dir / "calibration" / "table.md").exists() or not sel_path.exists():
@@ -81,7 +93,8 @@ def calibration_sections(results_dir: Path, default: dict[str, pd.DataFrame]) ->
         )
     runs_root = cal.calibrated_root(results_dir) / "runs"
     runs = finished_runs(runs_root) if runs_root.exists() else []
-    calibrated = compute_tables(runs)
+    if calibrated is None:
+        calibrated = compute_tables(runs)
     expected = len(cal.PROTOCOL_SEEDS) * len(cal.METHODS) * len(chosen)
     out += [
         "",

@@ -18,7 +18,7 @@ from ..paper_numbers import PAPER_DIR, paper_claims
 from ..protocol import EPISODES, PAPER_SCENES
 from ..run.runlog import RunLog, atomic_write_bytes, finished_runs, read_json
 from . import metrics
-from .calibrated_report import calibration_sections
+from .calibrated_report import calibrated_tables, calibration_sections
 from .figures import write_figures
 from .manifests import wall_time_summary
 from .study_report import study_sections
@@ -154,14 +154,16 @@ def write_results_readme(
     runs are of)."""
     results_dir = Path(results_dir)
     claims = paper_claims(paper_dir)
+    paper_dir = _readable_paper_dir(results_dir, paper_dir)
+    calibrated = calibrated_tables(results_dir)
     out = _header(results_dir, tables, runs, runs_root, paper_dir, note)
     if note is None:  # the main README; a note marks another reading's (calibrated/)
-        out += summary_section(results_dir, tables)
+        out += summary_section(results_dir, tables, calibrated)
     out += _headline_section(tables, claims)
     out += _row_sections(tables)
     out += _figure_section(tables, runs, figures, claims)
     out += _count_section(tables)
-    out += calibration_sections(results_dir, tables)
+    out += calibration_sections(results_dir, tables, calibrated)
     out += study_sections(results_dir)
     out += _files_section(results_dir, paper_dir)
     path = results_dir / "README.md"
@@ -172,18 +174,22 @@ def write_results_readme(
 CHECKOUT = Path(__file__).resolve().parents[2]
 
 
-def _paper_link(results_dir: Path, paper_dir: Path) -> str:
-    """The link to the paper's numbers. Where they live outside this checkout (the Docker
-    image keeps them in ``$REPRODUCE_PAPER_DIR``, out of reach of a mounted results folder),
-    a copy goes into ``<results_dir>/paper/`` so that the link works wherever the folder
-    is read, the host that mounted it included."""
+def _readable_paper_dir(results_dir: Path, paper_dir: Path) -> Path:
+    """Where the README links the paper's numbers. Where they live outside this checkout
+    (the Docker image keeps them in ``$REPRODUCE_PAPER_DIR``, out of reach of a mounted
+    results folder), a copy goes into ``<results_dir>/paper/``, so that the link works
+    wherever the folder is read, the host that mounted it included."""
     paper_dir = Path(paper_dir).resolve()
-    if not paper_dir.is_relative_to(CHECKOUT):
-        local = Path(results_dir) / "paper"
-        for src in sorted(paper_dir.glob("*")):
-            if src.is_file():
-                atomic_write_bytes(local / src.name, src.read_bytes())
-        paper_dir = local
+    if paper_dir.is_relative_to(CHECKOUT):
+        return paper_dir
+    local = Path(results_dir) / "paper"
+    for src in sorted(paper_dir.glob("*")):
+        if src.is_file():
+            atomic_write_bytes(local / src.name, src.read_bytes())
+    return local
+
+
+def _paper_link(results_dir: Path, paper_dir: Path) -> str:
     return os.path.relpath(Path(paper_dir) / "README.md", results_dir)
 
 

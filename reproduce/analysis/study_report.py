@@ -14,15 +14,17 @@ def _body(path: Path) -> list[str]:
     return lines[1:] if lines and lines[0].startswith("# ") else lines
 
 
+def _section(title: str, intro: str, body: list[str]) -> list[str]:
+    return ["", f"## {title}", "", intro, *body]
+
+
 def study_sections(results_dir: Path) -> list[str]:
     results_dir = Path(results_dir)
     out: list[str] = []
     rob = results_dir / "robustness" / "table.md"
     if rob.exists():
-        out += [
-            "",
-            "## Robustness: every claim under MPT-NCE's readings",
-            "",
+        out += _section(
+            "Robustness: every claim under MPT-NCE's readings",
             "Is a verdict a property of one reading? MPT-NCE under the readings the paper "
             'allows (D9 with D15, D10, D11, a Table 3 variant; REPRODUCIBILITY.md, "The '
             "readings grid\"), each against the calibrated protocol's MADDPG runs (and "
@@ -35,14 +37,12 @@ def study_sections(results_dir: Path) -> list[str]:
                 if (results_dir / "robustness" / "fig_robustness.png").exists()
                 else "."
             ),
-            *_body(rob),
-        ]
+            _body(rob),
+        )
     stab = results_dir / "stability" / "summary.md"
     if stab.exists():
-        out += [
-            "",
-            "## Table 5's stability rule: the readings the paper's own MADDPG numbers allow",
-            "",
+        out += _section(
+            "Table 5's stability rule: the readings the paper's own MADDPG numbers allow",
             "D22 (a band of +-10% of a curve's own final value) cannot be met by a curve that "
             "ends near zero, yet the paper's MADDPG settles such curves. 24 readings of the "
             "rule's sentence (D30-D32) were fitted on our MADDPG's stable times against the "
@@ -52,35 +52,30 @@ def study_sections(results_dir: Path) -> list[str]:
             "reading: [stability/grid.md](stability/grid.md); the noise of our window means "
             "against D22's band: [stability/noise.md](stability/noise.md). From "
             "`reproduce stability report`:",
-            "",
-            *stab.read_text().splitlines(),
-        ]
+            ["", *stab.read_text().splitlines()],
+        )
     parl = results_dir / "parl_crosscheck" / "table.md"
     if parl.exists():
-        out += [
-            "",
-            "## PARL's own MADDPG against our port (simple_tag)",
-            "",
+        out += _section(
+            "PARL's own MADDPG against our port (simple_tag)",
             "PARL 2.2.1's `parl.algorithms.MADDPG` in PaddlePaddle 2.6.2 on our `simple_tag`, "
             "against our MADDPG's benchmark runs of the same scene and settings. From "
             "[parl_crosscheck/table.md](parl_crosscheck/table.md) (`reproduce parl-crosscheck "
             "report`); curves: [parl_crosscheck/fig_curves.png](parl_crosscheck/fig_curves.png).",
-            *_body(parl),
-        ]
+            _body(parl),
+        )
     bench = results_dir / "benchmark" / "table.md"
     if bench.exists():
         fig = results_dir / "benchmark" / "fig_benchmark.png"
         curves = " (no benchmark run has finished: no curves yet)."
         if fig.exists():
             curves = " curves: [benchmark/fig_benchmark.png](benchmark/fig_benchmark.png)."
-        out += [
-            "",
-            "## Standard benchmark: MPE's simple_tag and simple_world_comm",
-            "",
+        out += _section(
+            "Standard benchmark: MPE's simple_tag and simple_world_comm",
             "No reading of the paper is in question here: mpe2-exact scenes, PARL's "
             "settings, both methods at their defaults; the paper scenes' protocols beside "
             "them. From [benchmark/table.md](benchmark/table.md) (`reproduce benchmark "
             "report`);" + curves,
-            *_body(bench),
-        ]
+            _body(bench),
+        )
     return out

@@ -11,12 +11,10 @@ from pathlib import Path
 import pandas as pd
 
 from ..protocol import BENCHMARKS
-from ..run import calibration as cal
-from ..run.runlog import finished_runs
 from .calibrated_report import ROWS, _cell, _rate_cell, _row
 from .figures import _save
 from .robustness_table import RATE_CLAIM
-from .tables import _md_table, compute_tables
+from .tables import _md_table
 
 CLAIMS = (("rate", "prediction", "overall", "prediction rate > 90%"),) + tuple(
     (t, e, c, label) for t, e, c, label in ROWS
@@ -55,11 +53,14 @@ def _read(path: Path) -> pd.DataFrame | None:
     return pd.read_csv(path) if path.exists() else None
 
 
-def summary_section(results_dir: Path, default: dict[str, pd.DataFrame]) -> list[str]:
-    """Markdown lines for the top of ``results/README.md`` (and ``fig_summary.png``)."""
+def summary_section(
+    results_dir: Path,
+    default: dict[str, pd.DataFrame],
+    calibrated: dict[str, pd.DataFrame] | None,
+) -> list[str]:
+    """Markdown lines for the top of ``results/README.md`` (and ``fig_summary.png``);
+    ``calibrated``: the calibrated protocol's tables, ``None`` without them."""
     results_dir = Path(results_dir)
-    cal_root = cal.calibrated_root(results_dir) / "runs"
-    calibrated = compute_tables(finished_runs(cal_root)) if cal_root.exists() else None
     rob = _read(results_dir / "robustness" / "table.csv")
     bench = _read(results_dir / "benchmark" / "table.csv")
     header = ["headline claim", "default reading", "calibrated reading"]
