@@ -165,6 +165,20 @@ def grid() -> tuple[StabilityRule, ...]:
     return tuple(out)
 
 
+class RunMetricsMemo:
+    """``metrics.run_metrics`` computed once per run (a run's curves do not depend on the
+    rule), for the fit and the grid, which read every run under each of the 24 readings."""
+
+    def __init__(self) -> None:
+        self._memo: dict[tuple[int, int | None], tuple[object, dict]] = {}
+
+    def __call__(self, run, window: int | None = None) -> dict:
+        key = (id(run), window)
+        if key not in self._memo:  # the run is kept with its result, so its id stays its own
+            self._memo[key] = (run, metrics.run_metrics(run, window))
+        return self._memo[key][1]
+
+
 def by_name(name: str) -> StabilityRule:
     for rule in grid():
         if rule.name == name:

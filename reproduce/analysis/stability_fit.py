@@ -15,7 +15,7 @@ import pandas as pd
 
 from ..paper_numbers import PAPER_DIR, paper_table
 from ..run.runlog import RunLog, finished_runs
-from .stability import D22, StabilityRule, by_name, grid
+from .stability import D22, RunMetricsMemo, StabilityRule, by_name, grid
 from .tables import seed_metrics
 
 TOLERANCE = 5000
@@ -44,12 +44,13 @@ def score(
     rule: StabilityRule,
     paper: dict[tuple[str, str], float],
     seeds: Sequence[int] | None = None,
+    per_run: RunMetricsMemo | None = None,
 ) -> dict:
     """One reading on one scene reading: MADDPG's mean stable time per row (a curve that
     never settles counts as its episode budget), the never-settled seed-curves, the loss
     (the largest |ours - paper| over the six rows, episodes) and the mean |ours - paper|."""
     maddpg = [r for r in runs if r.method == "maddpg" and (seeds is None or r.seed in seeds)]
-    sm = seed_metrics(maddpg, rule=rule)
+    sm = seed_metrics(maddpg, rule=rule, per_run=per_run or RunMetricsMemo())
     out: dict = {"rule": rule.name, **rule.to_dict(), "departures": rule.departures()}
     devs, never = [], 0
     for e, c in ROWS:
@@ -71,13 +72,15 @@ def fit_table(
     by_scene: dict[str, list[RunLog]],
     rules: Sequence[StabilityRule] | None = None,
     paper_dir: Path = PAPER_DIR,
+    per_run: RunMetricsMemo | None = None,
 ) -> pd.DataFrame:
     """One row per (scene reading, reading of the rule), in grid order."""
-    paper = paper_maddpg(paper_dir)
+    paper, per_run = paper_maddpg(paper_dir), per_run or RunMetricsMemo()
     rows = []
     for scene in SCENE_READINGS:
         for rule in rules or grid():
-            rows.append({"scene": scene, **score(by_scene.get(scene, []), rule, paper)})
+            rows.append({"scene": scene, **score(by_scene.get(scene, []), rule, paper, None,
+                                                 per_run)})  # fmt: skip
     return pd.DataFrame(rows)
 
 
@@ -93,12 +96,15 @@ def select(fit: pd.DataFrame, scene: str) -> pd.Series:
 
 
 def selection(
-    by_scene: dict[str, list[RunLog]], fit: pd.DataFrame, paper_dir: Path = PAPER_DIR
+    by_scene: dict[str, list[RunLog]],
+    fit: pd.DataFrame,
+    paper_dir: Path = PAPER_DIR,
+    per_run: RunMetricsMemo | None = None,
 ) -> dict:
     """Per scene reading: the selected rule, its loss and whether it is matched; the
     held-out checks (never used to select): the selection repeated on each half of the
     seeds, and the selected rule's loss on the other scene reading."""
-    paper = paper_maddpg(paper_dir)
+    paper, per_run = paper_maddpg(paper_dir), per_run or RunMetricsMemo()
     out = {}
     for scene in SCENE_READINGS:
         if not by_scene.get(scene):
@@ -108,7 +114,10 @@ def selection(
         halves = {}
         for label, seeds in HALVES.items():
             half = pd.DataFrame(
-                [{"scene": scene, **score(by_scene[scene], r, paper, seeds)} for r in grid()]
+                [
+                    {"scene": scene, **score(by_scene[scene], r, paper, seeds, per_run)}
+                    for r in grid()
+                ]
             )
             pick = select(half, scene)
             own = half[half["rule"] == rule.name].iloc[0]

@@ -14,7 +14,7 @@ import pandas as pd
 from ..paper_numbers import PAPER_DIR, paper_table
 from ..run.runlog import RunLog, atomic_write_bytes
 from . import metrics
-from .stability import StabilityRule, grid
+from .stability import RunMetricsMemo, StabilityRule, grid
 from .stability_fit import ROWS, SCENE_READINGS, TOLERANCE, fit_table, scene_runs, selection
 from .tables import _csv_bytes, _md_table, compare_markdown, seed_metrics, table5
 
@@ -30,16 +30,18 @@ def root(results: Path) -> Path:
     return Path(results) / "stability"
 
 
-def verdict_grid(by_scene: dict[str, list[RunLog]], chosen: dict) -> pd.DataFrame:
+def verdict_grid(
+    by_scene: dict[str, list[RunLog]], chosen: dict, per_run: RunMetricsMemo | None = None
+) -> pd.DataFrame:
     """Long form: one row per (scene reading, reading of the rule, Table 5 row) with both
     methods' mean times, the never-stable counts, our % and CI, verdict and direction."""
-    rows = []
+    rows, per_run = [], per_run or RunMetricsMemo()
     for scene in SCENE_READINGS:
         runs = by_scene.get(scene, [])
         if not runs:
             continue
         for rule in grid():
-            t5 = table5(seed_metrics(runs, rule=rule))
+            t5 = table5(seed_metrics(runs, rule=rule, per_run=per_run))
             for _, r in t5.iterrows():
                 rows.append({
                     "scene": scene, "rule": rule.name,
@@ -265,9 +267,10 @@ def _loss(fit: pd.DataFrame, scene: str, rule: str) -> float:
 def write(results: Path, paper_dir: Path = PAPER_DIR) -> list[Path]:
     """Every file of ``results/stability/`` but the pre-registration."""
     by_scene = scene_runs(results)
-    fit = fit_table(by_scene, paper_dir=paper_dir)
-    chosen = selection(by_scene, fit, paper_dir)
-    df = verdict_grid(by_scene, chosen)
+    per_run = RunMetricsMemo()  # every run's curves once, for all 24 readings
+    fit = fit_table(by_scene, paper_dir=paper_dir, per_run=per_run)
+    chosen = selection(by_scene, fit, paper_dir, per_run)
+    df = verdict_grid(by_scene, chosen, per_run)
     noise = noise_table(by_scene, paper_dir)
     out = root(results)
     out.mkdir(parents=True, exist_ok=True)
@@ -284,7 +287,7 @@ def write(results: Path, paper_dir: Path = PAPER_DIR) -> list[Path]:
     }
     for scene, s in chosen.items():
         rule = StabilityRule.from_dict(s["rule"])
-        t5 = table5(seed_metrics(by_scene[scene], rule=rule))
+        t5 = table5(seed_metrics(by_scene[scene], rule=rule, per_run=per_run))
         title = f"Table 5 under the selected stability rule `{rule.name}` ({scene} scene reading)"
         files[f"table5_{scene}.md"] = compare_markdown(t5, title, 0).encode()
     for name, data in files.items():

@@ -66,18 +66,23 @@ PREDICTION_RULES = (
 
 # ------------------------------------------------------------------------ per seed
 def seed_metrics(
-    runs: Sequence[RunLog], window: int | None = None, rule: StabilityRule | None = None
+    runs: Sequence[RunLog],
+    window: int | None = None,
+    rule: StabilityRule | None = None,
+    per_run: Callable[..., dict] = metrics.run_metrics,
 ) -> pd.DataFrame:
     """One row per (experiment, method, seed, curve): ``episodes``, ``window``,
     ``stable_reward`` (D23), ``stable_time`` (D22, or the reading ``rule`` of D30-D32)
     and ``reached_stable``.
 
     A curve that never becomes stable gets ``stable_time = episodes`` (censored: it was not
-    stable within the training budget) and ``reached_stable = False``.
+    stable within the training budget) and ``reached_stable = False``. ``per_run``:
+    ``metrics.run_metrics`` or a memo of it, for callers that read the same runs under
+    many rules.
     """
     rows = []
     for run in runs:
-        by_curve = metrics.run_metrics(run, window)
+        by_curve = per_run(run, window)
         for curve, m in by_curve.items():
             if rule is not None:
                 overall = by_curve["overall"]["means"]
