@@ -70,6 +70,9 @@ figures: $(STAMP)
 		$(VENV)/bin/reproduce stability report --results $(RESULTS); fi
 	if ls $(RESULTS)/parl_crosscheck/runs/*/*/seed*/manifest.json >/dev/null 2>&1; then \
 		$(VENV)/bin/reproduce parl-crosscheck report --results $(RESULTS); fi
+	for d in $(RESULTS)/reruns/*/; do [ -d "$$d/runs" ] || continue; \
+		$(VENV)/bin/reproduce compare-rerun "$${d%/}" --results $(RESULTS) \
+			--out "$${d}compare.md" >/dev/null; [ $$? -le 1 ] || exit 1; done
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
 
@@ -78,7 +81,8 @@ verify-results: figures
 	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md \
 		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness \
 		$(RESULTS)/stability $(RESULTS)/parl_crosscheck/table.md \
-		$(RESULTS)/parl_crosscheck/table.csv $(RESULTS)/parl_crosscheck/wall_times.csv
+		$(RESULTS)/parl_crosscheck/table.csv $(RESULTS)/parl_crosscheck/wall_times.csv \
+		$(RESULTS)/reruns
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo

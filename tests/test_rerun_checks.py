@@ -117,6 +117,16 @@ def test_compare_rerun_pairs_by_hash_and_judges_against_the_committed_seeds(tmp_
     assert (df.loc[df["quantity"].str.startswith("table4"), "verdict"] == "differs").all()
 
 
+def test_a_rerun_kept_inside_the_results_is_not_its_own_twin(tmp_path):
+    committed = tmp_path / "results"
+    _run(committed, 0)
+    rerun = committed / "reruns" / "other-cpu"
+    shutil.copytree(committed / "runs", rerun / "runs")
+    [(rerun_folder, twin)] = rerun_compare.pair(rerun, committed)
+    assert twin == committed / "runs" / "tracking" / "maddpg" / "seed0"
+    assert rerun_folder == rerun / "runs" / "tracking" / "maddpg" / "seed0"
+
+
 def test_compare_rerun_refuses_a_config_without_a_committed_twin(tmp_path, capsys):
     committed, rerun = tmp_path / "results", tmp_path / "rerun"
     _run(committed, 0)

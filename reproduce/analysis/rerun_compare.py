@@ -39,11 +39,15 @@ RULES = (
 )
 
 
-def _runs_by_hash(root: Path) -> dict[str, Path]:
+def _runs_by_hash(root: Path, skip: Path | None = None) -> dict[str, Path]:
+    """Finished runs under ``root`` by config hash, leaving out those under ``skip``."""
     out = {}
+    skip = Path(skip).resolve() if skip is not None else None
     for m in sorted(Path(root).rglob("manifest.json")):
         folder = m.parent
         if not (folder / "config.json").exists() or not is_finished(folder):
+            continue
+        if skip is not None and folder.resolve().is_relative_to(skip):
             continue
         h = read_json(folder / "config.json").get("config_hash")
         if h:
@@ -53,8 +57,11 @@ def _runs_by_hash(root: Path) -> dict[str, Path]:
 
 def pair(rerun_root: Path, committed_root: Path) -> list[tuple[Path, Path]]:
     """(rerun folder, committed folder) for every finished rerun, matched by config hash;
-    ``ValueError`` naming every rerun without a committed twin."""
-    reruns, committed = _runs_by_hash(rerun_root), _runs_by_hash(committed_root)
+    ``ValueError`` naming every rerun without a committed twin. A rerun folder inside the
+    committed one (``results/reruns/...``) is left out of the committed side, so no rerun
+    is its own twin."""
+    reruns = _runs_by_hash(rerun_root)
+    committed = _runs_by_hash(committed_root, skip=rerun_root)
     if not reruns:
         raise ValueError(f"no finished run under {rerun_root} (nothing to compare)")
     lonely = [f"{p} (config_hash {h})" for h, p in reruns.items() if h not in committed]
