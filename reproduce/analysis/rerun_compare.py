@@ -140,7 +140,9 @@ def machines(rerun_root: Path, committed_root: Path) -> list[str]:
     for side, folders in (("rerun", [r for r, _ in pairs]), ("committed", [c for _, c in pairs])):
         hws = [read_json(Path(f) / "manifest.json").get("hardware", {}) for f in folders]
         cpus = sorted({str(h.get("processor") or "?") for h in hws})
-        caps = sorted({str(h.get("cpu_capability") or "not recorded") for h in hws})
+        caps = sorted(
+            {str(h.get("cpu_capability") or "not recorded (older manifest)") for h in hws}
+        )
         out.append(f"- {side}: {'; '.join(cpus)}; torch CPU capability {', '.join(caps)}")
     return out
 
@@ -155,6 +157,7 @@ def markdown(df: pd.DataFrame, rerun_root: Path, machines: Sequence[str] = ()) -
         *(["", *machines] if machines else []),
         "",
         RULES,
+        "",
         "",
     ]
     header = ["group", "quantity", "rerun seeds", "rerun mean", "committed, same seeds"]

@@ -146,7 +146,8 @@ def report(result: dict) -> str:
         label = result.get("here_is", side) if side == "here" else side
         lines.append(
             f"- {label}: {hw.get('processor') or '?'}, torch CPU capability "
-            f"{hw.get('cpu_capability') or 'not recorded'}, torch {v.get('torch', '?')}, "
+            f"{hw.get('cpu_capability') or 'not recorded (older manifest)'}, "
+            f"torch {v.get('torch', '?')}, "
             f"numpy {v.get('numpy', '?')}, python {v.get('python', '?')}"
         )
     return "\n".join(lines)
