@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
@@ -148,3 +149,21 @@ def test_commands_are_recorded_without_machine_paths(tmp_path):
     assert rewrite(tmp_path, Path("/x")) == [m]
     assert read_json(m) == {"command": "python -m reproduce all --results results", "seed": 0}
     assert rewrite(tmp_path, Path("/x")) == []  # already relative: untouched
+
+
+def test_results_readme_lists_each_rerun_verdict(tmp_path):
+    from reproduce.analysis.study_report import study_sections
+
+    row = {"group": "runs/tracking/maddpg", "rerun_seeds": "0", "rerun_mean": 1.0,
+           "committed_same_seeds_mean": 1.0, "committed_mean": 1.0, "committed_seeds": 10,
+           "interval_lo": 0.0, "interval_hi": 2.0, "seeds": 1}  # fmt: skip
+    df = pd.DataFrame([
+        {**row, "quantity": "table4 overall", "verdict": "differs"},
+        *({**row, "quantity": f"table5 {c}", "verdict": "differs"} for c in ("a", "b")),
+    ])  # fmt: skip
+    folder = tmp_path / "reruns" / "laptop"
+    folder.mkdir(parents=True)
+    (folder / "compare.md").write_text(rerun_compare.markdown(df, Path("reruns/laptop")))
+    text = "\n".join(study_sections(tmp_path))
+    assert "- [reruns/laptop/compare.md](reruns/laptop/compare.md): **differs**; 3 of 3" in text
+    assert study_sections(tmp_path / "nothing") == []

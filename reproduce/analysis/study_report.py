@@ -1,5 +1,6 @@
 """The studies' sections of ``results/README.md``: the robustness table (every claim under
-each reading of MPT-NCE) and the standard benchmark. Each embeds the table its study's
+each reading of MPT-NCE), the stability rule's fit, the PARL crosscheck, the standard
+benchmark and the verdicts of the reruns kept under ``reruns/``. Each embeds the table its study's
 ``report`` step wrote (``reproduce/run/robustness.py``, ``reproduce/run/benchmark.py``); absent
 (no section) where the results folder holds no such table."""
 
@@ -78,4 +79,26 @@ def study_sections(results_dir: Path) -> list[str]:
             "report`);" + curves,
             _body(bench),
         )
+    out += _rerun_section(results_dir)
     return out
+
+
+def _rerun_section(results_dir: Path) -> list[str]:
+    """One line per ``reruns/*/compare.md`` (``reproduce compare-rerun``): its verdict and
+    how many rows differ."""
+    lines = []
+    for cmp in sorted(results_dir.glob("reruns/*/compare.md")):
+        text = cmp.read_text().splitlines()
+        verdict = text[0].split(": ", 1)[-1] if text else "?"
+        counts = next((t.split(". Rerun folder")[0] for t in text[1:] if t.strip()), "")
+        rel = cmp.relative_to(results_dir).as_posix()
+        lines.append(f"- [{rel}]({rel}): {verdict}; {counts}.")
+    if not lines:
+        return []
+    return _section(
+        "Reruns on other CPU kernels against the committed runs",
+        "Committed runs retrained elsewhere (or under another CPU's kernels), judged against "
+        "the committed seeds of the same config by `reproduce compare-rerun` "
+        '(REPRODUCIBILITY.md, "Rerunning on your own machine"):',
+        ["", *lines],
+    )
