@@ -278,6 +278,20 @@ def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tm
     text = (tmp_path / "parl_crosscheck" / "table.md").read_text()
     assert "Verdict rule (written before the runs)" in text and "PARL / ours = **8.00x**" in text
     assert {p.name for p in paths} >= {"table.md", "table.csv", "wall_times.csv", "fig_curves.png"}
+    # runs beside other work (load above two) are left out of the second, quiet ratio
+    from reproduce.run.runlog import atomic_write_json
+
+    for seed in range(10):
+        m = tmp_path / "parl_crosscheck" / "runs" / "simple_tag" / "parl" / f"seed{seed}"
+        quiet = seed < 5
+        atomic_write_json(m / "manifest.json", {
+            "status": "finished", "episodes": 2000, "wall_time_s": 1000.0 if quiet else 2000.0,
+            "hardware": {"load_avg_1min": 2.05 if quiet else 3.4},
+        })  # fmt: skip
+    pct.write(tmp_path)
+    text = (tmp_path / "parl_crosscheck" / "table.md").read_text()
+    assert "PARL / ours = **6.00x**" in text
+    assert "give or take): 5 runs, mean 1000 s, PARL / ours = **4.00x**" in text
 
 
 @pytest.mark.parametrize(

@@ -106,3 +106,9 @@ def test_the_own_environment_run_is_described_as_committed():
         assert f"−{abs(value):.1f}" in text, f"README does not state {value:.1f}"
     final = json.loads((run.folder / "eval.json").read_text())["final"]["mean_return"]
     assert f"−{abs(final['overall']):.2f} on 1,000 fresh episodes" in text
+
+
+def test_parl_crosscheck_status_counts_the_committed_parl_runs():
+    text = " ".join(REPRO.split())
+    (n,) = re.findall(r"\*\*Status \([\d-]+\): (\d+) of 10 PARL seeds trained", text)
+    assert _finished(RESULTS / "parl_crosscheck" / "runs")[0] == int(n)

@@ -75,6 +75,10 @@ def verdict(lo: float, hi: float, margin: float, n_min: int) -> str:
     return "inconclusive"
 
 
+QUIET_LOAD = 2.25
+"""A PARL run's mean 1-minute load average up to which it counts as two runs alone."""
+
+
 def pooled_sd(a: np.ndarray, b: np.ndarray) -> float:
     if a.size < 2 or b.size < 2:
         return math.nan
@@ -159,6 +163,14 @@ def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
     ours_w = walls[walls["side"] == "ours"]["wall_time_s"].astype(float)
     ratio = parl_w.mean() / ours_w.mean() if len(parl_w) and len(ours_w) else math.nan
     loads = walls[walls["side"] == "parl"]["load_avg_1min"].dropna().astype(float)
+    quiet = parl_w[loads.reindex(parl_w.index) <= QUIET_LOAD]
+    quiet_text = (
+        f" Over the PARL runs with a load average of at most {QUIET_LOAD} (the two runs "
+        f"alone, give or take): {len(quiet)} runs, mean {quiet.mean():.0f} s, PARL / ours = "
+        f"**{_f(quiet.mean() / ours_w.mean())}x**."
+        if len(quiet) and len(ours_w)
+        else ""
+    )
     lines = [
         "# PARL's own MADDPG against our port, end to end (`simple_tag`)",
         "",
@@ -175,7 +187,7 @@ def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
         + (
             f". PARL's runs ran at a mean load average of {loads.mean():.1f} (2 is two runs "
             "alone on the 2 cores; more means other work shared them, so the ratio is then "
-            "an upper bound)."
+            "an upper bound)." + quiet_text
             if len(loads)
             else "."
         ),
