@@ -201,8 +201,9 @@ def compare_rerun(other: Path, results: Path, out: Path | None) -> int:
     from .analysis import rerun_compare as rc
     from .run.runlog import atomic_write_bytes
 
-    df = rc.compare(other, results)
-    text = rc.markdown(df, other, rc.machines(other, results))
+    pairs = rc.pair(other, results)
+    df = rc.compare(other, results, pairs)
+    text = rc.markdown(df, other, rc.machines(pairs))
     if out is not None:
         atomic_write_bytes(out, text.encode())
     print(text, end="")

@@ -89,9 +89,11 @@ def run_values(run: RunLog) -> dict[str, float]:
     return out
 
 
-def compare(rerun_root: Path, committed_root: Path) -> pd.DataFrame:
-    """One row per (group, quantity)."""
-    pairs = pair(rerun_root, committed_root)
+def compare(
+    rerun_root: Path, committed_root: Path, pairs: list[tuple[Path, Path]] | None = None
+) -> pd.DataFrame:
+    """One row per (group, quantity); ``pairs``: those of ``pair`` where already found."""
+    pairs = pair(rerun_root, committed_root) if pairs is None else pairs
     groups: dict[Path, list[tuple[Path, Path]]] = {}
     for rerun, committed in pairs:
         groups.setdefault(committed.parent, []).append((rerun, committed))
@@ -133,10 +135,10 @@ def _g(x: float) -> str:
     return "NA" if not math.isfinite(x) else (f"{x:,.0f}" if abs(x) >= 1000 else f"{x:.3f}")
 
 
-def machines(rerun_root: Path, committed_root: Path) -> list[str]:
-    """One line per side: the CPU models and torch CPU capabilities its runs record."""
+def machines(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
+    """One line per side of ``pair``'s pairs: the CPU models and torch CPU capabilities its
+    runs record."""
     out = []
-    pairs = pair(rerun_root, committed_root)
     for side, folders in (("rerun", [r for r, _ in pairs]), ("committed", [c for _, c in pairs])):
         hws = [read_json(Path(f) / "manifest.json").get("hardware", {}) for f in folders]
         cpus = sorted({str(h.get("processor") or "?") for h in hws})
