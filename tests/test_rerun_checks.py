@@ -167,3 +167,5 @@ def test_results_readme_lists_each_rerun_verdict(tmp_path):
     text = "\n".join(study_sections(tmp_path))
     assert "- [reruns/laptop/compare.md](reruns/laptop/compare.md): **differs**; 3 of 3" in text
     assert study_sections(tmp_path / "nothing") == []
+    with pytest.raises(ValueError, match="not a compare-rerun output"):
+        rerun_compare.headline("# Something else\n")

@@ -149,13 +149,26 @@ def machines(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
     return out
 
 
+TITLE = "# Rerun against the committed runs: "
+FOLDER = " Rerun folder: "
+
+
+def headline(text: str) -> str:
+    """The verdict and the count of differing rows, from a ``markdown`` output (what
+    ``results/README.md`` lists per rerun folder)."""
+    lines = text.splitlines()
+    if not lines or not lines[0].startswith(TITLE):
+        raise ValueError("not a compare-rerun output: its first line is not the verdict")
+    counts = next((t for t in lines[1:] if t.strip()), "").split(FOLDER)[0]
+    return f"{lines[0][len(TITLE) :]}; {counts}"
+
+
 def markdown(df: pd.DataFrame, rerun_root: Path, machines: Sequence[str] = ()) -> str:
     verdict, n, allowed = overall(df)
     head = [
-        f"# Rerun against the committed runs: **{verdict}**",
+        f"{TITLE}**{verdict}**",
         "",
-        f"{n} of {len(df)} rows differ (chance allows up to {allowed}). Rerun folder: "
-        f"`{rerun_root}`.",
+        f"{n} of {len(df)} rows differ (chance allows up to {allowed}).{FOLDER}`{rerun_root}`.",
         *(["", *machines] if machines else []),
         "",
         RULES,

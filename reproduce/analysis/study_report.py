@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .rerun_compare import headline
+
 
 def _body(path: Path) -> list[str]:
     """The table file without its title line."""
@@ -88,11 +90,8 @@ def _rerun_section(results_dir: Path) -> list[str]:
     how many rows differ."""
     lines = []
     for cmp in sorted(results_dir.glob("reruns/*/compare.md")):
-        text = cmp.read_text().splitlines()
-        verdict = text[0].split(": ", 1)[-1] if text else "?"
-        counts = next((t.split(". Rerun folder")[0] for t in text[1:] if t.strip()), "")
         rel = cmp.relative_to(results_dir).as_posix()
-        lines.append(f"- [{rel}]({rel}): {verdict}; {counts}.")
+        lines.append(f"- [{rel}]({rel}): {headline(cmp.read_text())}")
     if not lines:
         return []
     return _section(
