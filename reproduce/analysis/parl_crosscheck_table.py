@@ -159,11 +159,12 @@ def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
     for s in SIDES:
         w = walls[walls["side"] == s]["wall_time_s"].astype(float)
         speed.append(f"{LABEL[s]}: {len(w)} runs, mean {w.mean():.0f} s" if len(w) else "")
-    parl_w = walls[walls["side"] == "parl"]["wall_time_s"].astype(float)
+    parl = walls[walls["side"] == "parl"]
+    parl_w, parl_loads = parl["wall_time_s"].astype(float), parl["load_avg_1min"].astype(float)
     ours_w = walls[walls["side"] == "ours"]["wall_time_s"].astype(float)
     ratio = parl_w.mean() / ours_w.mean() if len(parl_w) and len(ours_w) else math.nan
-    loads = walls[walls["side"] == "parl"]["load_avg_1min"].dropna().astype(float)
-    quiet = parl_w[loads.reindex(parl_w.index) <= QUIET_LOAD]
+    loads = parl_loads.dropna()
+    quiet = parl_w[parl_loads <= QUIET_LOAD]
     quiet_text = (
         f" Over the PARL runs with a load average of at most {QUIET_LOAD} (the two runs "
         f"alone, give or take): {len(quiet)} runs, mean {quiet.mean():.0f} s, PARL / ours = "
