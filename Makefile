@@ -82,7 +82,7 @@ verify-results: figures
 		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness \
 		$(RESULTS)/stability $(RESULTS)/parl_crosscheck/table.md \
 		$(RESULTS)/parl_crosscheck/table.csv $(RESULTS)/parl_crosscheck/wall_times.csv \
-		$(RESULTS)/reruns
+		$(RESULTS)/parl_crosscheck/table_control.csv $(RESULTS)/reruns
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo

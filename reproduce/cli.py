@@ -14,6 +14,7 @@
     reproduce verify-run RUN [--episodes N]         # rerun a committed run's start here
     reproduce compare-rerun OTHER_RESULTS           # a rerun folder against results/
     reproduce parl-crosscheck train|status|report   # PARL 2.2.1's MADDPG on our simple_tag
+    reproduce parl-crosscheck control               # ours in PARL's update order (the control)
     reproduce config --describe            # every config field, default and D-ID
     reproduce regenerate-mid               # seed 0's mid-training actors again (Fig. 4b)
     reproduce env-curves                   # the curves of the --env runs (env_runs/*/*.png)
@@ -210,9 +211,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "stay_windows=5, smoothing=3 (default: D22)")  # fmt: skip
     p = sub.add_parser("parl-crosscheck", help="PARL 2.2.1's own MADDPG on our simple_tag, "
                        "run in .parl-venv (results/parl_crosscheck/)")  # fmt: skip
-    p.add_argument("step", choices=("train", "status", "report"),
+    p.add_argument("step", choices=("train", "status", "report", "control", "control-status"),
                    help="train (skips finished seeds), status, or report: the table, figure "
-                        "and wall times against our MADDPG")  # fmt: skip
+                        "and wall times against our MADDPG; control: our MADDPG in PARL's "
+                        "update order (resumable), control-status")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
     p.add_argument("--seeds", type=parse_seeds, default=None, help="default 0-9")
@@ -333,7 +335,7 @@ def _dispatch(args) -> int:
     if args.command == "parl-crosscheck":
         from .parl_crosscheck import launcher
 
-        if args.step == "train":
+        if args.step in ("train", "control"):
             _check_results(args.results)
         return launcher.dispatch(args)
     if args.command in ("benchmark", "robustness"):

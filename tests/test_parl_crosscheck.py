@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from reproduce.analysis.metrics import run_metrics
@@ -303,3 +304,61 @@ def test_verdict_rule(lo, hi, margin, n, want):
     from reproduce.analysis.parl_crosscheck_table import verdict
 
     assert verdict(lo, hi, margin, n) == want
+
+
+# ------------------------------------------------------ the control: ours in PARL's order
+def test_the_control_is_the_benchmarks_maddpg_but_for_the_update_order():
+    from reproduce.run import benchmark, crosscheck_control
+
+    ours = [
+        c
+        for c, _ in benchmark.plan(ROOT / "results", scenes=("simple_tag",))
+        if c.method == "maddpg"
+    ]
+    ctrl = crosscheck_control.plan(ROOT / "results")
+    assert [c.seed for c, _ in ctrl] == [c.seed for c in ours] == list(range(10))
+    for (c, where), base in zip(ctrl, ours, strict=True):
+        assert where == ROOT / "results" / "parl_crosscheck" / "control"
+        a, b = c.to_dict(), base.to_dict()
+        assert a["maddpg"].pop("update_order") == "sequential"
+        assert b["maddpg"].pop("update_order") == "simultaneous"
+        assert a == b and c.hash() != base.hash()
+    # the base is the committed benchmark run's config, hash for hash
+    assert ours[0].hash() == json.loads(BENCHMARK_SEED0.read_text())["config_hash"]
+
+
+def test_the_control_takes_no_settings(tmp_path, capsys):
+    for extra in (["--set", "maddpg.batch_size=64"], ["--episodes", "10"]):
+        rc = main(["parl-crosscheck", "control", "--results", str(tmp_path), *extra])
+        err = capsys.readouterr().err
+        assert rc == 2 and "takes no --set, --episodes or --venv" in err
+    assert not (tmp_path / "parl_crosscheck").exists()
+
+
+def test_the_report_adds_the_controls_section_only_where_its_runs_exist(tmp_path):
+    from reproduce.analysis import parl_crosscheck_table as pct
+
+    _side(tmp_path, "benchmark", "maddpg", range(10), wall=250.0)
+    _side(tmp_path, "parl_crosscheck", "parl", range(10), shift=30.0, wall=2000.0)
+    pct.write(tmp_path)
+    before = {p: (tmp_path / "parl_crosscheck" / p).read_bytes()
+              for p in ("table.md", "table.csv", "wall_times.csv")}  # fmt: skip
+    assert "Control" not in before["table.md"].decode()
+    assert not (tmp_path / "parl_crosscheck" / "table_control.csv").exists()
+    # the control lands where PARL lands: the order explains the whole difference
+    _side(tmp_path, "parl_crosscheck/control", "maddpg", range(10), shift=30.0, wall=400.0)
+    pct.write(tmp_path)
+    out = tmp_path / "parl_crosscheck"
+    text = (out / "table.md").read_text()
+    assert text.startswith(before["table.md"].decode().rstrip("\n"))  # the main part unchanged
+    assert (out / "table.csv").read_bytes() == before["table.csv"]
+    assert "### Control: our MADDPG in PARL's update order" in text
+    assert "PARL - ours in PARL's order [95% CI]" in text
+    assert "ours in PARL's order - ours [95% CI]" in text
+    assert "ours in PARL's order (torch): 10 runs, mean 400 s" in text
+    ctrl = pd.read_csv(out / "table_control.csv")
+    rewards = ctrl[ctrl["measure"] == "stable_reward"]
+    by = dict(tuple(rewards.groupby("comparison")))
+    assert (by["parl - ours_sequential"]["verdict"] == "equivalent").all()
+    assert (by["ours_sequential - ours"]["verdict"] == "differs").all()
+    assert (by["ours_sequential - ours"]["diff"] > 0).all()

@@ -6,7 +6,10 @@ sides' wall times, side by side, with the speed ratio.
 
 Ours are the standard benchmark's MADDPG runs of ``simple_tag`` (PARL's settings, the
 same env config), reused as they are. The verdict rule was committed before the first
-PARL run finished: ``RULES``.
+PARL run finished: ``RULES``. Where the control's runs exist (ours in PARL's update order,
+``reproduce/run/crosscheck_control.py``), the same rule compares PARL with them and them
+with ours, in a section of its own (``table_control.csv``); without them every output is
+what it was before the control existed.
 """
 
 from __future__ import annotations
@@ -23,7 +26,15 @@ from .figures import _save
 from .tables import _csv_bytes, _md_table
 
 SIDES = ("ours", "parl")
-LABEL = {"ours": "ours (torch)", "parl": "PARL 2.2.1 (Paddle)"}
+CONTROL = "ours_sequential"
+LABEL = {"ours": "ours (torch)", "parl": "PARL 2.2.1 (Paddle)",
+         CONTROL: "ours in PARL's order (torch)"}  # fmt: skip
+MAIN = ("parl", "ours")
+"""The comparison the rule was written for: PARL - ours."""
+CONTROL_PAIRS = (("parl", CONTROL), (CONTROL, "ours"))
+COLUMNS = ("ours", CONTROL, "parl")
+"""The sides' left-to-right order in tables."""
+"""Is a difference the update order? PARL - the control, then the control - ours."""
 CURVES = {"overall": "all agents", "detection": "adversaries", "interference": "good agent"}
 MEASURES = {"stable_reward": "stable reward (D23)", "stable_time": "stable time (D22)"}
 MIN_SEEDS = 3
@@ -41,10 +52,12 @@ RULES = (
 
 
 def side_runs(results: Path) -> dict[str, list[RunLog]]:
+    """Each side's finished runs; the control's key only where it has a finished run."""
     results = Path(results)
     parl = results / "parl_crosscheck" / "runs"
     ours = results / "benchmark" / "runs"
-    return {
+    control = results / "parl_crosscheck" / "control" / "runs"
+    out = {
         "parl": [r for r in finished_runs(parl)] if parl.exists() else [],
         "ours": [
             r
@@ -52,6 +65,10 @@ def side_runs(results: Path) -> dict[str, list[RunLog]]:
             if r.experiment == "simple_tag" and r.method == "maddpg"
         ],
     }
+    seq = list(finished_runs(control)) if control.exists() else []
+    if seq:
+        out[CONTROL] = seq
+    return out
 
 
 def _values(runs: list[RunLog]) -> dict[tuple[str, str], np.ndarray]:
@@ -86,32 +103,34 @@ def pooled_sd(a: np.ndarray, b: np.ndarray) -> float:
     return float(math.sqrt(((a.size - 1) * va + (b.size - 1) * vb) / (a.size + b.size - 2)))
 
 
-def crosscheck_table(by_side: dict[str, list[RunLog]]) -> pd.DataFrame:
-    vals = {side: _values(runs) for side, runs in by_side.items()}
+def crosscheck_table(
+    by_side: dict[str, list[RunLog]], pair: tuple[str, str] = MAIN
+) -> pd.DataFrame:
+    """Per measure and curve: both sides of ``pair`` (columns ``<side>_n``, ``_mean``, ...)
+    and the difference ``pair[0] - pair[1]`` with its interval, margin and verdict."""
+    a, b = pair
+    vals = {side: _values(by_side[side]) for side in pair}
+    diff_key = "diff" if pair == MAIN else f"diff:{a}-{b}"  # MAIN keeps its first streams
     rows = []
     for measure in MEASURES:
         for curve in CURVES:
             key = (curve, measure)
-            x = {s: vals[s].get(key, np.array([])) for s in SIDES}
+            x = {s: vals[s].get(key, np.array([])) for s in pair}
             row = {"measure": measure, "curve": curve}
-            for s in SIDES:
+            for s in sorted(pair, key=COLUMNS.index):
                 rng = stats.rng_for(0, "parl_crosscheck", measure, curve, s)
                 summ = stats.summarize(x[s], rng)
                 row.update({f"{s}_{k}": summ[k] for k in ("n", "mean", "mean_lo", "mean_hi")})
-            diff = (
-                float(x["parl"].mean() - x["ours"].mean())
-                if min(map(len, x.values()))
-                else math.nan
-            )
-            rng = stats.rng_for(0, "parl_crosscheck", measure, curve, "diff")
-            lo, hi = stats.stratified_bootstrap_diff(x["parl"], x["ours"], rng=rng)
-            m = pooled_sd(x["parl"], x["ours"])
+            diff = float(x[a].mean() - x[b].mean()) if min(map(len, x.values())) else math.nan
+            rng = stats.rng_for(0, "parl_crosscheck", measure, curve, diff_key)
+            lo, hi = stats.stratified_bootstrap_diff(x[a], x[b], rng=rng)
+            m = pooled_sd(x[a], x[b])
             row.update({
                 "diff": diff, "diff_lo": lo, "diff_hi": hi, "margin": m,
                 "std_diff": diff / m if m else math.nan,
                 "std_diff_lo": lo / m if m else math.nan,
                 "std_diff_hi": hi / m if m else math.nan,
-                "verdict": verdict(lo, hi, m, min(x["parl"].size, x["ours"].size)),
+                "verdict": verdict(lo, hi, m, min(x[a].size, x[b].size)),
             })  # fmt: skip
             rows.append(row)
     return pd.DataFrame(rows)
@@ -139,15 +158,21 @@ def _f(x: float, digits: int = 2) -> str:
     return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.{digits}f}"
 
 
-def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
-    header = ["measure", "curve", LABEL["ours"], LABEL["parl"], "PARL - ours [95% CI]"]
+SHORT = {"ours": "ours", "parl": "PARL", CONTROL: "ours in PARL's order"}
+
+
+def comparison_markdown(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
+    """One comparison's table: each side's mean, the difference, margin and verdict."""
+    a, b = pair
+    cols = sorted(pair, key=COLUMNS.index)
+    header = ["measure", "curve", *(LABEL[s] for s in cols), f"{SHORT[a]} - {SHORT[b]} [95% CI]"]
     header += ["margin (pooled sd)", "standardized [95% CI]", "verdict"]
     rows = []
     for _, r in df.iterrows():
         side = [
             f"{_f(r[f'{s}_mean'])} [{_f(r[f'{s}_mean_lo'])}, {_f(r[f'{s}_mean_hi'])}] "
             f"({int(r[f'{s}_n'])} seeds)"
-            for s in SIDES
+            for s in cols
         ]
         rows.append([
             MEASURES[r["measure"]], CURVES[r["curve"]], *side,
@@ -155,6 +180,38 @@ def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
             f"{_f(r['std_diff'])} [{_f(r['std_diff_lo'])}, {_f(r['std_diff_hi'])}]",
             f"**{r['verdict']}**",
         ])  # fmt: skip
+    return _md_table(header, rows)
+
+
+def control_markdown(control: dict[tuple[str, str], pd.DataFrame], walls: pd.DataFrame) -> str:
+    """The control's section: PARL against ours in PARL's order, and that against ours."""
+    w = walls[walls["side"] == CONTROL]["wall_time_s"].astype(float)
+    ours = walls[walls["side"] == "ours"]["wall_time_s"].astype(float)
+    lines = [
+        "### Control: our MADDPG in PARL's update order",
+        "",
+        "The benchmark's MADDPG runs trained again with `maddpg.update_order=sequential` and "
+        "nothing else changed (`reproduce parl-crosscheck control`, `control/runs/`): agents "
+        "updated one after another in index order, as PARL's. PARL - this control is what "
+        "the update order does not explain; this control - ours is what the order changes. "
+        "The same rule.",
+        "",
+    ]
+    for pair, df in control.items():
+        lines += [f"**{SHORT[pair[0]]} - {SHORT[pair[1]]}**", "", comparison_markdown(df, pair)]
+    lines += [
+        f"Wall time per run: {LABEL[CONTROL]}: {len(w)} runs, mean {w.mean():.0f} s; "
+        f"{LABEL['ours']}: {len(ours)} runs, mean {ours.mean():.0f} s.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def table_markdown(
+    df: pd.DataFrame,
+    walls: pd.DataFrame,
+    control: dict[tuple[str, str], pd.DataFrame] | None = None,
+) -> str:
     speed = []
     for s in SIDES:
         w = walls[walls["side"] == s]["wall_time_s"].astype(float)
@@ -182,7 +239,7 @@ def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
         "",
         RULES,
         "",
-        _md_table(header, rows),
+        comparison_markdown(df),
         "**Wall time per run** (one thread each, two runs side by side on the 2-core "
         f"machine): {'; '.join(x for x in speed if x)}; PARL / ours = **{_f(ratio)}x**"
         + (
@@ -194,20 +251,23 @@ def table_markdown(df: pd.DataFrame, walls: pd.DataFrame) -> str:
         ),
         "",
     ]
+    if control:
+        lines += ["", control_markdown(control, walls)]
     return "\n".join(lines) + "\n"
 
 
 def figure(by_side: dict[str, list[RunLog]], out_dir: Path) -> list[Path]:
-    """Both sides' window curves (mean and 95% band across seeds), one panel per curve."""
+    """Each side's window curves (mean and 95% band across seeds), one panel per curve."""
     import seaborn as sns
     from matplotlib.figure import Figure
 
-    colors = dict(zip(SIDES, sns.color_palette("colorblind", 2), strict=True))
+    drawn = (*SIDES, CONTROL)  # the colorblind palette's first two stay ours and PARL's
+    colors = dict(zip(drawn, sns.color_palette("colorblind", len(drawn)), strict=True))
     fig = Figure(figsize=(12, 3.8), layout="constrained")
     axes = fig.subplots(1, len(CURVES))
     for ax, curve in zip(axes, CURVES, strict=True):
-        for side in SIDES:
-            runs = by_side[side]
+        for side in drawn:
+            runs = by_side.get(side, [])
             if not runs:
                 continue
             curves = np.stack([metrics.window_means(metrics.team_curves(r)[curve]) for r in runs])
@@ -228,9 +288,20 @@ def write(results: Path) -> list[Path]:
     if not by_side["parl"]:
         raise ValueError(f"no finished PARL run under {results}/parl_crosscheck/runs")
     df, walls = crosscheck_table(by_side), wall_times(by_side)
+    control = (
+        {pair: crosscheck_table(by_side, pair) for pair in CONTROL_PAIRS}
+        if CONTROL in by_side
+        else {}
+    )
     out = Path(results) / "parl_crosscheck"
     paths = [out / "table.csv", out / "wall_times.csv", out / "table.md"]
     atomic_write_bytes(paths[0], _csv_bytes(df))
     atomic_write_bytes(paths[1], _csv_bytes(walls))
-    atomic_write_bytes(paths[2], table_markdown(df, walls).encode())
+    atomic_write_bytes(paths[2], table_markdown(df, walls, control).encode())
+    if control:
+        paths.append(out / "table_control.csv")
+        long = pd.concat(
+            [d.assign(comparison=f"{a} - {b}") for (a, b), d in control.items()], ignore_index=True
+        )
+        atomic_write_bytes(paths[-1], _csv_bytes(long[["comparison", *long.columns[:-1]]]))
     return paths + figure(by_side, out)

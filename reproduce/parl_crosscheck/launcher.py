@@ -3,7 +3,9 @@
 Each run is one subprocess of ``.parl-venv/bin/python -m reproduce.parl_crosscheck.driver``
 with one thread (``OMP_NUM_THREADS=1`` and the like), at most ``jobs`` at a time, started
 in seed order; finished seeds are skipped (an unfinished one resumes from its
-``resume.pkl``, or restarts from scratch where it has none).
+``resume.pkl``, or restarts from scratch where it has none). ``control`` trains the
+control in the main venv instead: our MADDPG in PARL's update order
+(``reproduce/run/crosscheck_control.py``).
 """
 
 from __future__ import annotations
@@ -107,6 +109,8 @@ def dispatch(args) -> int:
     ``--set episodes=N``."""
     sets = list(args.set) + ([f"episodes={args.episodes}"] if args.episodes else [])
     seeds = SEEDS if args.seeds is None else args.seeds
+    if args.step in ("control", "control-status"):
+        return control(args, seeds, sets)
     if args.step == "status":
         return status(args.results, seeds, sets)
     if args.step == "report":  # main venv only: the analysis reads both sides' run folders
@@ -116,3 +120,19 @@ def dispatch(args) -> int:
             print(path)
         return 0
     return train(args.results, seeds, args.jobs, sets, args.venv or VENV)
+
+
+def control(args, seeds, sets: list[str]) -> int:
+    """``control`` / ``control-status``: the control's torch runs (main venv only); they
+    are the benchmark's config but for the update order, so nothing else may be set."""
+    if sets or args.venv:
+        raise ValueError(
+            "parl-crosscheck control takes no --set, --episodes or --venv: its runs are the "
+            "benchmark's MADDPG simple_tag config with maddpg.update_order=sequential"
+        )
+    from ..run import crosscheck_control, launch
+
+    plan = crosscheck_control.plan(args.results, seeds)
+    if args.step == "control-status":
+        return launch.status(plan, args.results)
+    return launch.run_all(plan, args.results, args.jobs, "parl-crosscheck control")
