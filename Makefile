@@ -82,7 +82,8 @@ verify-results: figures
 		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness \
 		$(RESULTS)/stability $(RESULTS)/parl_crosscheck/table.md \
 		$(RESULTS)/parl_crosscheck/table.csv $(RESULTS)/parl_crosscheck/wall_times.csv \
-		$(RESULTS)/parl_crosscheck/table_control.csv $(RESULTS)/reruns
+		$(RESULTS)/parl_crosscheck/table_control.csv $(RESULTS)/parl_crosscheck/fig_curves.png \
+		$(RESULTS)/parl_crosscheck/fig_curves.pdf $(RESULTS)/reruns
 
 demo: $(STAMP)
 	$(PY) -m reproduce demo --out $(OUT)/demo
