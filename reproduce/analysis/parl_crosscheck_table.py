@@ -29,12 +29,13 @@ SIDES = ("ours", "parl")
 CONTROL = "ours_sequential"
 LABEL = {"ours": "ours (torch)", "parl": "PARL 2.2.1 (Paddle)",
          CONTROL: "ours in PARL's order (torch)"}  # fmt: skip
+SHORT = {"ours": "ours", "parl": "PARL", CONTROL: "ours in PARL's order"}
 MAIN = ("parl", "ours")
 """The comparison the rule was written for: PARL - ours."""
 CONTROL_PAIRS = (("parl", CONTROL), (CONTROL, "ours"))
+"""Is a difference the update order? PARL - the control, then the control - ours."""
 COLUMNS = ("ours", CONTROL, "parl")
 """The sides' left-to-right order in tables."""
-"""Is a difference the update order? PARL - the control, then the control - ours."""
 CURVES = {"overall": "all agents", "detection": "adversaries", "interference": "good agent"}
 MEASURES = {"stable_reward": "stable reward (D23)", "stable_time": "stable time (D22)"}
 MIN_SEEDS = 3
@@ -156,9 +157,6 @@ def _f(x: float, digits: int = 2) -> str:
     if not math.isfinite(float(x)):
         return "NA"
     return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.{digits}f}"
-
-
-SHORT = {"ours": "ours", "parl": "PARL", CONTROL: "ours in PARL's order"}
 
 
 def comparison_markdown(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
