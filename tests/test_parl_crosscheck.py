@@ -278,6 +278,8 @@ def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tm
     paths = pct.write(tmp_path)
     text = (tmp_path / "parl_crosscheck" / "table.md").read_text()
     assert "Verdict rule (written before the runs)" in text and "PARL / ours = **8.00x**" in text
+    assert "**Verdict, PARL - ours** (10 and 10 seeds): " in text
+    assert "They differ in stable reward (D23) for all agents" in text
     assert {p.name for p in paths} >= {"table.md", "table.csv", "wall_times.csv", "fig_curves.png"}
     # runs beside other work (load above two) are left out of the second, quiet ratio
     from reproduce.run.runlog import atomic_write_json
@@ -304,6 +306,34 @@ def test_verdict_rule(lo, hi, margin, n, want):
     from reproduce.analysis.parl_crosscheck_table import verdict
 
     assert verdict(lo, hi, margin, n) == want
+
+
+def _rows(verdicts, diffs):
+    from reproduce.analysis.parl_crosscheck_table import CURVES, MEASURES
+
+    keys = [(m, c) for m in MEASURES for c in CURVES][: len(verdicts)]
+    return pd.DataFrame([
+        {"measure": m, "curve": c, "parl_n": 10, "ours_n": 9, "diff": d, "diff_lo": d - 1,
+         "diff_hi": d + 1, "std_diff": d / 4, "verdict": v}
+        for (m, c), v, d in zip(keys, verdicts, diffs, strict=True)
+    ])  # fmt: skip
+
+
+def test_the_verdict_sentence_counts_the_rows_and_names_those_that_differ():
+    from reproduce.analysis.parl_crosscheck_table import verdict_sentence
+
+    mixed = verdict_sentence(_rows(["differs", "inconclusive", "equivalent"], [3.0, 0.5, 0.1]))
+    assert mixed.startswith("**Verdict, PARL - ours** (10 and 9 seeds): 1 of 3 rows equivalent, "
+                            "1 differ, 1 inconclusive.")  # fmt: skip
+    assert "They differ in stable reward (D23) for all agents, 3.00 [2.00, 4.00]." in mixed
+    assert "adversaries" not in mixed
+    none = verdict_sentence(_rows(["inconclusive", "equivalent"], [-2.0, 1.0]))
+    assert "0 differ" in none and "none was found" in none
+    assert "is shown for stable reward (D23) for adversaries only;" in none
+    assert "run from -0.50 to 0.25 sd" in none
+    every = verdict_sentence(_rows(["equivalent"] * 2, [0.0, 0.1]))
+    assert every.endswith("2 of 2 rows equivalent, 0 differ, 0 inconclusive. Every difference "
+                          "lies within one pooled across-seed sd.")  # fmt: skip
 
 
 # ------------------------------------------------------ the control: ours in PARL's order

@@ -181,6 +181,40 @@ def comparison_markdown(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
     return _md_table(header, rows)
 
 
+def verdict_sentence(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
+    """The comparison's verdict in a sentence: the rows under each verdict, which rows
+    differ (if any), and the range of the standardized differences."""
+    a, b = pair
+    n = {s: int(df[f"{s}_n"].min()) for s in pair}
+    count = {v: int((df["verdict"] == v).sum()) for v in ("equivalent", "differs", "inconclusive")}
+    text = (
+        f"**Verdict, {SHORT[a]} - {SHORT[b]}** ({n[a]} and {n[b]} seeds): "
+        f"{count['equivalent']} of {len(df)} rows equivalent, {count['differs']} differ, "
+        f"{count['inconclusive']} inconclusive. "
+    )
+    differ = df[df["verdict"] == "differs"]
+    if len(differ):
+        rows = [
+            f"{MEASURES[r['measure']]} for {CURVES[r['curve']]}, {_f(r['diff'])} "
+            f"[{_f(r['diff_lo'])}, {_f(r['diff_hi'])}]"
+            for _, r in differ.iterrows()
+        ]
+        return text + "They differ in " + "; ".join(rows) + "."
+    if count["equivalent"] == len(df):
+        return text + "Every difference lies within one pooled across-seed sd."
+    equal = [
+        f"{MEASURES[r['measure']]} for {CURVES[r['curve']]}"
+        for _, r in df[df["verdict"] == "equivalent"].iterrows()
+    ]
+    lo, hi = df["std_diff"].min(), df["std_diff"].max()
+    return text + (
+        "No difference excludes 0: none was found. Equivalence (the interval within one "
+        "pooled across-seed sd) is shown "
+        + (f"for {'; '.join(equal)} only" if equal else "for no row")
+        + f"; the standardized differences run from {_f(lo)} to {_f(hi)} sd."
+    )
+
+
 def control_markdown(control: dict[tuple[str, str], pd.DataFrame], walls: pd.DataFrame) -> str:
     """The control's section: PARL against ours in PARL's order, and that against ours."""
     w = walls[walls["side"] == CONTROL]["wall_time_s"].astype(float)
@@ -196,7 +230,13 @@ def control_markdown(control: dict[tuple[str, str], pd.DataFrame], walls: pd.Dat
         "",
     ]
     for pair, df in control.items():
-        lines += [f"**{SHORT[pair[0]]} - {SHORT[pair[1]]}**", "", comparison_markdown(df, pair)]
+        lines += [
+            f"**{SHORT[pair[0]]} - {SHORT[pair[1]]}**",
+            "",
+            comparison_markdown(df, pair),
+            verdict_sentence(df, pair),
+            "",
+        ]
     lines += [
         f"Wall time per run: {LABEL[CONTROL]}: {len(w)} runs, mean {w.mean():.0f} s; "
         f"{LABEL['ours']}: {len(ours)} runs, mean {ours.mean():.0f} s.",
@@ -238,6 +278,8 @@ def table_markdown(
         RULES,
         "",
         comparison_markdown(df),
+        verdict_sentence(df),
+        "",
         "**Wall time per run** (one thread each, two runs side by side on the 2-core "
         f"machine): {'; '.join(x for x in speed if x)}; PARL / ours = **{_f(ratio)}x**"
         + (
