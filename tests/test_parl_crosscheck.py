@@ -331,6 +331,9 @@ def test_the_verdict_sentence_counts_the_rows_and_names_those_that_differ():
     assert "0 differ" in none and "none was found" in none
     assert "is shown for stable reward (D23) for adversaries only;" in none
     assert "run from -0.50 to 0.25 sd" in none
+    assert "is shown for no row; the standardized differences run from 0.50 to 0.50 sd." in (
+        verdict_sentence(_rows(["inconclusive"], [2.0]))
+    )
     every = verdict_sentence(_rows(["equivalent"] * 2, [0.0, 0.1]))
     assert every.endswith("2 of 2 rows equivalent, 0 differ, 0 inconclusive. Every difference "
                           "lies within one pooled across-seed sd.")  # fmt: skip

@@ -183,35 +183,33 @@ def comparison_markdown(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
 
 def verdict_sentence(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
     """The comparison's verdict in a sentence: the rows under each verdict, which rows
-    differ (if any), and the range of the standardized differences."""
+    differ (if any) or are shown equivalent, and the range of the standardized differences."""
     a, b = pair
-    n = {s: int(df[f"{s}_n"].min()) for s in pair}
-    count = {v: int((df["verdict"] == v).sum()) for v in ("equivalent", "differs", "inconclusive")}
+    by = {v: df[df["verdict"] == v] for v in ("equivalent", "differs", "inconclusive")}
+
+    def name(r: pd.Series) -> str:
+        return f"{MEASURES[r['measure']]} for {CURVES[r['curve']]}"
+
     text = (
-        f"**Verdict, {SHORT[a]} - {SHORT[b]}** ({n[a]} and {n[b]} seeds): "
-        f"{count['equivalent']} of {len(df)} rows equivalent, {count['differs']} differ, "
-        f"{count['inconclusive']} inconclusive. "
+        f"**Verdict, {SHORT[a]} - {SHORT[b]}** ({int(df[f'{a}_n'].min())} and "
+        f"{int(df[f'{b}_n'].min())} seeds): {len(by['equivalent'])} of {len(df)} rows "
+        f"equivalent, {len(by['differs'])} differ, {len(by['inconclusive'])} inconclusive. "
     )
-    differ = df[df["verdict"] == "differs"]
-    if len(differ):
-        rows = [
-            f"{MEASURES[r['measure']]} for {CURVES[r['curve']]}, {_f(r['diff'])} "
-            f"[{_f(r['diff_lo'])}, {_f(r['diff_hi'])}]"
-            for _, r in differ.iterrows()
+    if len(by["differs"]):
+        differ = [
+            f"{name(r)}, {_f(r['diff'])} [{_f(r['diff_lo'])}, {_f(r['diff_hi'])}]"
+            for _, r in by["differs"].iterrows()
         ]
-        return text + "They differ in " + "; ".join(rows) + "."
-    if count["equivalent"] == len(df):
+        return text + "They differ in " + "; ".join(differ) + "."
+    if len(by["equivalent"]) == len(df):
         return text + "Every difference lies within one pooled across-seed sd."
-    equal = [
-        f"{MEASURES[r['measure']]} for {CURVES[r['curve']]}"
-        for _, r in df[df["verdict"] == "equivalent"].iterrows()
-    ]
-    lo, hi = df["std_diff"].min(), df["std_diff"].max()
+    equal = "; ".join(name(r) for _, r in by["equivalent"].iterrows())
     return text + (
         "No difference excludes 0: none was found. Equivalence (the interval within one "
         "pooled across-seed sd) is shown "
-        + (f"for {'; '.join(equal)} only" if equal else "for no row")
-        + f"; the standardized differences run from {_f(lo)} to {_f(hi)} sd."
+        + (f"for {equal} only" if equal else "for no row")
+        + f"; the standardized differences run from {_f(df['std_diff'].min())} to "
+        f"{_f(df['std_diff'].max())} sd."
     )
 
 
