@@ -112,3 +112,14 @@ def test_parl_crosscheck_status_counts_the_committed_parl_runs():
     text = " ".join(REPRO.split())
     (n,) = re.findall(r"\*\*Status \([\d-]+\): (\d+) of 10 PARL seeds trained", text)
     assert _finished(RESULTS / "parl_crosscheck" / "runs")[0] == int(n)
+
+
+def test_runs_stated_at_a_commit_are_the_manifests_that_record_it():
+    """Each count of runs at a commit ("12 runs at ccbda14", "8 (after Amendment 1) at
+    9b8863b", "the other 33 at dda00ab") is the committed manifests that record it."""
+    commits = [json.loads(m.read_text())["commit"] for m in RESULTS.rglob("manifest.json")]
+    text = " ".join(REPRO.split())
+    stated = re.findall(r"(\d+) (?:runs |\([^)]*\) )?at ([0-9a-f]{7,})\b", text)
+    assert len(stated) >= 4, "the protocols' commit counts changed form: update this test"
+    wrong = [(n, sha, sum(c.startswith(sha) for c in commits)) for n, sha in stated]
+    assert not [w for w in wrong if int(w[0]) != w[2]], wrong
