@@ -21,3 +21,59 @@ def test_every_cited_markdown_file_exists():
             if name not in have:
                 missing.append(f"{p.relative_to(ROOT)} cites {name}")
     assert not missing, "\n".join(sorted(set(missing)))
+
+
+DOCS = sorted(
+    [ROOT / "README.md", ROOT / "REPRODUCIBILITY.md"]
+    + [p for p in (ROOT / "docs").rglob("*.md")]
+    + [p for p in (ROOT / "results").rglob("*.md") if not SKIP & set(p.parts)]
+)
+"""The documents a reader follows links in: the two top-level ones, docs/ and every
+README, table and note under results/ (written by hand or by the pipeline)."""
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+HISTORICAL = {("REPRODUCIBILITY.md", "reproduce/bench.py"): "e588d05"}
+"""Files a document names as they were at a commit it names ("Paths as they were then"),
+since removed; checked against that commit where the git history is at hand."""
+
+
+def test_every_link_in_the_docs_resolves():
+    """A markdown link (to a .md, an image, a .py file, a table, a folder) resolves from
+    the folder of the document that holds it; web links and anchors are not followed."""
+    broken = []
+    for doc in DOCS:
+        for target in LINK.findall(doc.read_text(encoding="utf-8")):
+            path = target.split("#")[0]
+            if re.match(r"[a-z][a-z+.-]*:", target) or not path:
+                continue
+            if not (doc.parent / path).exists():
+                broken.append(f"{doc.relative_to(ROOT)} links {target}")
+    assert not broken, "\n".join(broken)
+
+
+def test_every_image_and_python_file_the_docs_name_exists():
+    """As the .md check above: every .png, .gif, .pdf or .py file a document names, linked
+    or in code quotes, is in the repository (by name; a path that has since moved keeps
+    its name)."""
+    have = {p.name for p in ROOT.rglob("*") if p.is_file() and not SKIP & set(p.parts)}
+    missing = []
+    for doc in DOCS:
+        name = str(doc.relative_to(ROOT))
+        cited = re.findall(r"([\w./-]*?([\w-]+\.(?:py|png|gif|pdf)))\b", doc.read_text())
+        for path, file in cited:
+            if file in have:
+                continue
+            if (name, path) in HISTORICAL and _existed(HISTORICAL[name, path], path):
+                continue
+            missing.append(f"{name} names {path}")
+    assert not missing, "\n".join(sorted(set(missing)))
+
+
+def _existed(commit: str, path: str) -> bool:
+    import subprocess
+
+    shallow = subprocess.run(["git", "rev-parse", "--is-shallow-repository"], cwd=ROOT,
+                             capture_output=True, text=True)  # fmt: skip
+    if shallow.returncode or shallow.stdout.strip() != "false":
+        return True  # no history to check against (an exported tree, a shallow clone)
+    probe = subprocess.run(["git", "cat-file", "-e", f"{commit}:{path}"], cwd=ROOT)
+    return probe.returncode == 0

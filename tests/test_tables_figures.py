@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -276,14 +277,19 @@ def test_cli_entry_points_write_the_same_tables_and_link_only_drawn_figures(bett
     for p in paths:
         assert p.read_bytes() == (tmp / "a" / "results" / "tables" / p.name).read_bytes()
     readme = make_readme(tmp / "runs", results, paper_dir=paper).read_text()
-    assert (
-        "not drawn yet" in readme
-        and "figures/fig5_prediction_curves.png" not in readme.split("## Files")[0]
-    )
+    assert "not drawn yet" in readme and "figures/fig5_prediction_curves.png" not in readme
+    unrendered = "Figures 7 and 8 (tracking without and with mutation): not in `figures/`"
+    assert unrendered in readme and not _broken_figure_links(readme, results)
     drawn = make_figures(tmp / "runs", results, paper_dir=paper)
     assert sum(p.suffix in (".png", ".pdf") for p in drawn) == 8 and all(p.exists() for p in drawn)
     readme = make_readme(tmp / "runs", results, paper_dir=paper).read_text()
     assert "not drawn yet" not in readme and "](figures/fig10_tracking_bars.pdf)" in readme
+    assert unrendered in readme and not _broken_figure_links(readme, results)
+
+
+def _broken_figure_links(readme: str, results: Path) -> list[str]:
+    links = re.findall(r"\]\((figures/[^)]+)\)", readme)
+    return [t for t in links if not (results / t).exists()]
 
 
 def test_runs_table_and_wall_times_come_from_the_manifests(better):

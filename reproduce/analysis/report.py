@@ -326,16 +326,42 @@ def _files_section(results_dir: Path, paper_dir: Path) -> list[str]:
         "wall time (from its manifest)",
         f"- [paper/]({paper_link}): the paper's numbers, transcribed",
     ]
+    have = Path(results_dir) / "figures"
     for stem in FIGURE_NAMES.values():
-        out.append(f"- figures/{stem}: [PNG](figures/{stem}.png), [PDF](figures/{stem}.pdf)")
-    out += [
-        "- Figure 4 (prediction scene before, mid-way and after training): "
+        links = [f"[{ext.upper()}](figures/{stem}.{ext})" for ext in ("png", "pdf")
+                 if (have / f"{stem}.{ext}").exists()]  # fmt: skip
+        if links:
+            out.append(f"- figures/{stem}: {', '.join(links)}")
+    for files, what, links in RENDERED:
+        if all((have / name).exists() for name in files):
+            out.append(f"- {what}: {links}")
+        else:
+            out.append(
+                f"- {what}: not in `figures/` when this README was written (`reproduce "
+                "render --results` with this folder draws them from a finished run's saved "
+                "policies; `make figures` and `reproduce-all` run it for the default "
+                "reading, after writing its README, and for no other reading)"
+            )
+    return out
+
+
+RENDERED = (
+    (
+        [f"fig4_prediction_{s}.gif" for s in ("start", "mid", "final")]
+        + ["fig4_prediction_scenes.png"],
+        "Figure 4 (prediction scene before, mid-way and after training)",
         "[PNG](figures/fig4_prediction_scenes.png), GIFs `figures/fig4_prediction_*.gif`",
-        "- Figures 7 and 8 (tracking without and with mutation): "
+    ),
+    (
+        [f"{s}.{ext}" for s in ("fig7_tracking_no_mutation", "fig8_tracking_mutation")
+         for ext in ("png", "gif")],
+        "Figures 7 and 8 (tracking without and with mutation)",
         "[fig7 PNG](figures/fig7_tracking_no_mutation.png), "
         "[fig8 PNG](figures/fig8_tracking_mutation.png), and their GIFs",
-    ]
-    return out
+    ),
+)  # fmt: skip
+"""Figures 4 and 7-8 (``render_figures.py``): the files that must exist for the Files
+section to link them, what they show, and the links."""
 
 
 def _runs(runs_root: Path) -> list[RunLog]:
