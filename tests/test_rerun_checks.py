@@ -100,22 +100,32 @@ def test_compare_rerun_pairs_by_hash_and_judges_against_the_committed_seeds(tmp_
     for seed in range(4):
         _run(committed, seed)
     rerun = tmp_path / "rerun"
-    shutil.copytree(committed / "runs" / "tracking" / "maddpg" / "seed1",
-                    rerun / "runs" / "tracking" / "maddpg" / "seed1")  # fmt: skip
+    for seed in (1, 2, 3):
+        shutil.copytree(committed / "runs" / "tracking" / "maddpg" / f"seed{seed}",
+                        rerun / "runs" / "tracking" / "maddpg" / f"seed{seed}")  # fmt: skip
     df = rerun_compare.compare(rerun, committed)
     assert set(df["group"]) == {"runs/tracking/maddpg"}
-    assert (df["seeds"] == 1).all() and (df["verdict"] == "consistent").all()
+    assert (df["seeds"] == 3).all() and (df["verdict"] == "consistent").all()
+    assert (df["committed_seeds"] == 4).all() and (df["rerun_seeds"] == "1,2,3").all()
     capsys.readouterr()
     assert main(["compare-rerun", str(rerun), "--results", str(committed)]) == 0
     assert capsys.readouterr().out.startswith("# Rerun against the committed runs: **consistent**")
-    # a rerun far outside the committed seeds' spread differs
-    folder = rerun / "runs" / "tracking" / "maddpg" / "seed1"
-    with np.load(folder / "returns.npz") as z:
-        data = {k: z[k] for k in z.files}
-    data["returns"] = data["returns"] + 1000.0
-    atomic_save_npz(folder / "returns.npz", **data)
+    # reruns far outside the committed seeds' spread differ: 3 of 7 pooled runs can be
+    # told apart (p = 1/35), where 1 of 5 could not (p >= 1/5, and the report says so)
+    for seed in (1, 2, 3):
+        folder = rerun / "runs" / "tracking" / "maddpg" / f"seed{seed}"
+        with np.load(folder / "returns.npz") as z:
+            data = {k: z[k] for k in z.files}
+        data["returns"] = data["returns"] + 1000.0
+        atomic_save_npz(folder / "returns.npz", **data)
     df = rerun_compare.compare(rerun, committed)
     assert (df.loc[df["quantity"].str.startswith("table4"), "verdict"] == "differs").all()
+    assert main(["compare-rerun", str(rerun), "--results", str(committed)]) == 1
+    shutil.rmtree(rerun / "runs" / "tracking" / "maddpg" / "seed2")
+    shutil.rmtree(rerun / "runs" / "tracking" / "maddpg" / "seed3")
+    capsys.readouterr()
+    assert main(["compare-rerun", str(rerun), "--results", str(committed)]) == 0
+    assert "cannot flag any shift" in capsys.readouterr().out
 
 
 def test_a_rerun_kept_inside_the_results_is_not_its_own_twin(tmp_path):
@@ -156,7 +166,8 @@ def test_results_readme_lists_each_rerun_verdict(tmp_path):
 
     row = {"group": "runs/tracking/maddpg", "rerun_seeds": "0", "rerun_mean": 1.0,
            "committed_same_seeds_mean": 1.0, "committed_mean": 1.0, "committed_seeds": 10,
-           "interval_lo": 0.0, "interval_hi": 2.0, "seeds": 1}  # fmt: skip
+           "distance_se": 9.0, "p_family": 0.01, "differs_beyond": 2.0, "critical_se": 3.0,
+           "smallest_p": 0.003, "seeds": 3}  # fmt: skip
     df = pd.DataFrame([
         {**row, "quantity": "table4 overall", "verdict": "differs"},
         *({**row, "quantity": f"table5 {c}", "verdict": "differs"} for c in ("a", "b")),
