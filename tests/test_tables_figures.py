@@ -305,6 +305,30 @@ def test_runs_table_and_wall_times_come_from_the_manifests(better):
     assert "| prediction | MADDPG | 10 | 10.8 min | 10.0 min | 11.5 min | 1.79 h |" in readme
 
 
+def test_tables_but_runs_csv_rest_on_returns_eval_and_config_alone(better, tmp_path):
+    """results/runs/README.md: the tables are computed from returns.npz and eval.json
+    (config.json for the window), runs.csv from the manifests; learn.npz feeds none."""
+    import json
+    import shutil
+
+    from reproduce.analysis.report import make_tables
+
+    tmp, _, _ = better
+    root = shutil.copytree(tmp / "runs", tmp_path / "runs")
+    for m in root.glob("*/*/seed*/manifest.json"):
+        manifest = {**json.loads(m.read_text()), "commit": "f" * 16, "wall_time_s": 1.0}
+        atomic_write_json(m, manifest)
+        (m.parent / "learn.npz").write_bytes(b"not read by any table")
+    changed = [
+        p.name
+        for p in make_tables(root, tmp_path / "results", paper_dir=tmp / "paper")
+        if p.read_bytes() != (tmp / "a" / "results" / "tables" / p.name).read_bytes()
+    ]
+    assert changed == ["runs.csv"]
+    said = " ".join((Path(__file__).parents[1] / "results/runs/README.md").read_text().split())
+    assert "is the source of `runs.csv`" in said and "`learn.npz` and the policies feed no" in said
+
+
 def test_mptnce_worse_is_not_reproduced(tmp_path):
     root = write_runs(tmp_path / "runs", WORSE, seeds=range(5))
     out = make_all(root, tmp_path / "results", figures=False)
