@@ -1,6 +1,9 @@
 # A thin layer over the README's own commands: `make setup` installs, `make run` is the main
-# job (reproduce-all: the protocol, then figures, tables and verdicts into /app/results).
-# Mount a host folder on /app/results to keep what the run writes (and to resume it).
+# job (reproduce-all: the protocol retrained into /app/out/run, then its figures, tables and
+# verdicts there, then its rerun comparison against the committed /app/results).
+# Mount a host folder on /app/out to keep what the run writes (and to resume it):
+#   docker run --rm -v "$PWD/out:/app/out" IMAGE        # -> out/run/ on the host
+# Without a mount, `make run` says where the output went, at its start and at its end.
 #
 # BASE: any Debian-like image with python3.11, python3-venv and make. Where no registry is
 # reachable, `make docker-check` builds one locally with debootstrap (tests/docker_check.sh).
@@ -27,5 +30,6 @@ ENV PATH="/app/.venv/bin:${PATH}" \
     REPRODUCE_COMMIT=${COMMIT} \
     REPRODUCE_DIRTY=${DIRTY}
 
-VOLUME ["/app/results"]
-CMD ["make", "run"]
+# no VOLUME: the committed /app/results stay visible (the comparison's reference), and an
+# unmounted /app/out is detected and reported instead of vanishing into an anonymous volume
+CMD ["make", "run", "MOUNT=/app/out"]

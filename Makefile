@@ -5,8 +5,18 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?= out
 
-JOBS ?= 2
+# one run per CPU (each run uses one torch thread); `make run JOBS=2` to leave cores free
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+# `make run` retrains into a folder of its own and compares it with the committed results/;
+# `make figures` / `verify-results` regenerate the committed results/ (RESULTS= changes either)
+run reproduce: RESULTS ?= $(OUT)/run
 RESULTS ?= results
+COMMITTED ?= results
+# extra reproduce-all arguments for `make run`, e.g. RUN_ARGS="--quick" or "--seeds 0-2"
+RUN_ARGS ?=
+# set by the Docker image: the folder a host folder should be mounted on (`make run` says
+# where its output went when none is)
+MOUNT ?=
 
 # the PARL 2.2.1 / PaddlePaddle 2.6.2 environment (numpy<2, no torch) of the PARL
 # crosscheck and the fixture generator (tests/fixtures/parl/README.md); not part of setup
@@ -17,6 +27,10 @@ PARL_STAMP := $(PARL_VENV)/.installed
 .PHONY: setup parl-venv run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops docker-check clean
 
 $(STAMP): pyproject.toml constraints.txt constraints-cuda.txt
+	@$(PYTHON_BIN) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || { \
+		echo "make: this project needs Python 3.11; PYTHON_BIN=$(PYTHON_BIN) is" \
+			"'$$($(PYTHON_BIN) --version 2>&1 | head -n 1)'. Name a Python 3.11:" \
+			"make $(MAKECMDGOALS) PYTHON_BIN=/path/to/python3.11" >&2; exit 2; }
 	$(PYTHON_BIN) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -c constraints.txt -c constraints-cuda.txt -e '.[test]'
@@ -40,10 +54,20 @@ $(PARL_STAMP):
 ## PARL 2.2.1 + PaddlePaddle 2.6.2 in $(PARL_VENV): the PARL crosscheck, the fixture generator
 parl-venv: $(PARL_STAMP)
 
-## the main job: the whole protocol (2 experiments x 2 methods x 10 seeds, resumable),
-## then every figure, table and verdict in $(RESULTS)/
+NOT_MOUNTED = if [ -n "$(MOUNT)" ] && ! $(PY) -c 'import os, sys; \
+	sys.exit(not os.path.ismount(sys.argv[1]))' "$(MOUNT)"; then echo "make run: no host \
+	folder is mounted on $(MOUNT): the output stays in this container's $(RESULTS) and \
+	'docker run --rm' discards it; to keep it (and to resume), mount one: docker run -v \
+	\"\$$PWD/out:$(MOUNT)\" IMAGE"; fi
+
+## the main job: retrain the whole protocol (2 experiments x 2 methods x 10 seeds,
+## resumable) into $(RESULTS)/ (default out/run), every figure, table and verdict there,
+## then the rerun's verdict against the committed $(COMMITTED)/ (compare_rerun.md)
 run: $(STAMP)
-	$(VENV)/bin/reproduce-all --jobs $(JOBS) --results $(RESULTS)
+	@$(NOT_MOUNTED)
+	$(VENV)/bin/reproduce-all --jobs $(JOBS) --results $(RESULTS) --against $(COMMITTED) \
+		$(RUN_ARGS)
+	@$(NOT_MOUNTED)
 
 ## the same pipeline shrunk to minutes, into out/quick (a smoke check, not a result)
 quick: $(STAMP)

@@ -404,8 +404,16 @@ def main_all(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--device", default=None, help="torch device: cpu or cuda")
     parser.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
+    parser.add_argument("--against", type=Path, default=None, metavar="COMMITTED",
+                        help="end with compare-rerun of --results against this committed "
+                             "results folder (written to <results>/compare_rerun.md; "
+                             "skipped, saying why, where no run has a committed twin)")  # fmt: skip
     _launcher_args(parser)
     args = parser.parse_args(argv)
+    if args.against is not None and not args.against.is_dir():
+        print(f"reproduce-all: error: --against {args.against} is not a folder (the committed "
+              "results to compare the rerun with, e.g. results)", file=sys.stderr)  # fmt: skip
+        return 2
     base = ["--results", str(args.results)] + (["--quick"] if args.quick else [])
     seeds = [] if args.seeds is None else ["--seeds", ",".join(map(str, args.seeds))]
     extra = [x for item in args.set for x in ("--set", item)]
@@ -419,4 +427,22 @@ def main_all(argv: list[str] | None = None) -> int:
         rc = main(cmd)
         if rc:
             return rc
+    return _last_screen(args.results, args.against)
+
+
+def _last_screen(results: Path, against: Path | None) -> int:
+    """What a reviewer sees last: the paper-claim summary of their own runs, then the
+    rerun's verdict against the committed runs (both also in files of ``results``). The
+    verdict is a finding, not a failure: the exit code stays 0 either way."""
+    from . import commands
+
+    print("\n" + commands.summary_screen(results), end="")
+    if against is None:
+        return 0
+    try:
+        screen = commands.rerun_step(results, against)
+    except (ValueError, OSError) as err:
+        print(f"reproduce-all: error: the rerun comparison failed: {err}", file=sys.stderr)
+        return 2
+    print("\n" + screen, end="")
     return 0

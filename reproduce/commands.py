@@ -229,3 +229,56 @@ def demo(out: Path, seed: int) -> list[Path]:
         paths = save_episode(env, out / scenario, seed=seed, stem=scenario)
         written += [paths[0], paths[-2], paths[-1]]
     return written
+
+
+# ----- the end of reproduce-all: the reviewer's last screen ----------------------------------
+RERUN_FILE = "compare_rerun.md"
+"""Where ``reproduce-all --against`` writes the rerun comparison, in the results folder."""
+
+
+def summary_screen(results: Path) -> str:
+    """The paper-claim summary of ``results/README.md`` (its "## Summary" section)."""
+    readme = Path(results) / "README.md"
+    text = readme.read_text() if readme.exists() else ""
+    start = text.find("\n## Summary")
+    if start < 0:
+        return f"(no summary: {readme} has no '## Summary' section)\n"
+    end = text.find("\n## ", start + 1)
+    return text[start + 1 : end if end > 0 else None].rstrip() + f"\n\n(from {readme})\n"
+
+
+def rerun_step(results: Path, against: Path) -> str:
+    """``compare-rerun`` of ``results`` against the committed ``against``, written to
+    ``results/compare_rerun.md``; a screen saying why it was skipped where no finished run
+    has a committed twin (a --quick run, another reading), never a failure."""
+    from .analysis import rerun_compare as rc
+    from .run.runlog import atomic_write_bytes
+
+    out = Path(results) / RERUN_FILE
+    if Path(results).resolve() == Path(against).resolve():
+        return (f"rerun comparison skipped: --results {results} is the committed folder "
+                "itself (nothing was retrained; `make run` retrains into out/run)\n")  # fmt: skip
+    pairs, lonely = rc.pair(results, against, lenient=True)
+    if not pairs:
+        why = (f"none of its {len(lonely)} finished run(s) has a committed twin under "
+               f"{against} (no committed run has their config: a --quick run or another "
+               "reading)" if lonely else "it holds no finished run")  # fmt: skip
+        if out.exists():
+            out.unlink()  # a comparison of earlier runs no longer describes this folder
+        return f"rerun comparison skipped: {why}.\n"
+    df = rc.compare(results, against, pairs)
+    text = rc.markdown(df, results, rc.machines(pairs))
+    atomic_write_bytes(out, text.encode())
+    verdict, n, p = rc.overall(df)
+    lines = [f"Rerun against the committed runs ({against}): {verdict.upper()}",
+             f"{n} of {len(df)} rows differ (family-wise p = {p:.3f}), "
+             f"{len(pairs)} run(s) compared" + (f", {len(lonely)} without a committed twin "
+                                                "left out" if lonely else ""),
+             rc.power_line(df), ""]  # fmt: skip
+    shown = df[df["verdict"] == "differs"] if n else df
+    for _, r in shown.iterrows():
+        lines.append(f"  {r['verdict']:>10}  {r['group']}  {r['quantity']}: rerun "
+                     f"{rc.fmt_value(r['rerun_mean'])} (seeds {r['rerun_seeds']}) vs committed "
+                     f"{rc.fmt_value(r['committed_mean'])} ({r['committed_seeds']} seeds), "
+                     f"p = {r['p_family']:.3f}")  # fmt: skip
+    return "\n".join(lines) + f"\n\n(every row, the rules and the machines: {out})\n"

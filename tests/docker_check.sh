@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # make docker-check: start the engine if needed, build the image (on a locally built Debian
-# base when no registry is reachable), run the quick pipeline in a container with a host
-# folder mounted on /app/results, and check that every figure, table and manifest came out.
+# base when no registry is reachable), run the image's default command (make run) on the
+# quick pipeline (RUN_ARGS=--quick) with a host folder mounted on /app/out, check that every
+# figure, table and manifest came out and that the rerun step said why it skipped (quick
+# runs have no committed twin), then that without a mount the container says where its
+# output goes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 IMAGE=${IMAGE:-mpt-nce-repro:check}
@@ -48,10 +51,31 @@ say "built $IMAGE on $BASE in $((t1 - t0)) s ($(docker image inspect -f '{{.Size
 
 rm -rf "$CHECK_OUT" && mkdir -p "$CHECK_OUT"
 host=$(cd "$CHECK_OUT" && pwd)
-docker run --rm -v "$host:/app/results" "$IMAGE" reproduce-all --quick --jobs 2 \
-    --results /app/results >"$CHECK_OUT.log" 2>&1 || { tail -20 "$CHECK_OUT.log"; say "run failed"; exit 1; }
+docker run --rm -e RUN_ARGS=--quick -e JOBS=2 -v "$host:/app/out" "$IMAGE" \
+    >"$CHECK_OUT.log" 2>&1 || { tail -20 "$CHECK_OUT.log"; say "run failed"; exit 1; }
 t2=$(date +%s)
-say "quick pipeline in the container: $((t2 - t1)) s (log: $CHECK_OUT.log)"
+say "the default command (make run, RUN_ARGS=--quick) in the container: $((t2 - t1)) s (log: $CHECK_OUT.log)"
+grep -q "rerun comparison skipped: none of its 8 finished run(s) has a committed twin" \
+    "$CHECK_OUT.log" || { tail -20 "$CHECK_OUT.log"; say "no rerun-step line"; exit 1; }
+grep -q "## Summary" "$CHECK_OUT.log" || { say "no summary on the last screen"; exit 1; }
+if grep -q "no host folder is mounted" "$CHECK_OUT.log"; then
+    say "the container says /app/out is not mounted, but it is"; exit 1
+fi
+CHECK_OUT=$CHECK_OUT/run
+
+# without a mount: the notice comes first, before any training (the run is then stopped)
+name=mpt-nce-check-nomount-$$
+docker run -d --name "$name" -e RUN_ARGS=--quick "$IMAGE" >/dev/null
+notice=1
+for _ in $(seq 60); do
+    if docker logs "$name" 2>&1 | grep -q "no host folder is mounted on /app/out"; then
+        notice=0; break
+    fi
+    sleep 1
+done
+docker rm -f "$name" >/dev/null
+[ "$notice" -eq 0 ] || { say "without a mount the container did not say so"; exit 1; }
+say "without a mount the container says where its output goes and how to mount"
 
 missing=0
 for f in README.md tables/table4.csv tables/table4.md tables/table5.csv tables/table5.md \

@@ -34,8 +34,18 @@ def _digest(folder: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def quick_results(tmp_path_factory):
     out = tmp_path_factory.mktemp("quick")
-    assert main_all(["--quick", "--results", str(out)]) == 0
+    against = Path(__file__).resolve().parents[1] / "results"
+    assert main_all(["--quick", "--results", str(out), "--against", str(against)]) == 0
     return out
+
+
+def test_quick_runs_have_no_committed_twin_so_the_rerun_step_says_so_and_skips(quick_results):
+    from reproduce import commands
+
+    screen = commands.rerun_step(quick_results, Path(__file__).resolve().parents[1] / "results")
+    assert screen.startswith("rerun comparison skipped: none of its 8 finished run(s) has a")
+    assert not (quick_results / commands.RERUN_FILE).exists()
+    assert "| prediction rate > 90% |" in commands.summary_screen(quick_results)
 
 
 def test_quick_protocol_writes_every_figure_and_table(quick_results):

@@ -55,8 +55,10 @@ RULES = (
 )
 
 
-def _runs_by_hash(root: Path, skip: Path | None = None) -> dict[str, Path]:
-    """Finished runs under ``root`` by config hash, leaving out those under ``skip``."""
+def _runs_by_hash(root: Path, skip: Path | None = None, committed: bool = False) -> dict[str, Path]:
+    """Finished runs under ``root`` by config hash, leaving out those under ``skip``;
+    ``committed``: also those under a ``reruns/`` folder of ``root`` (earlier reruns are
+    not the committed runs, though they share their configs)."""
     out = {}
     skip = Path(skip).resolve() if skip is not None else None
     for m in sorted(Path(root).rglob("manifest.json")):
@@ -64,6 +66,8 @@ def _runs_by_hash(root: Path, skip: Path | None = None) -> dict[str, Path]:
         if not (folder / "config.json").exists() or not is_finished(folder):
             continue
         if skip is not None and folder.resolve().is_relative_to(skip):
+            continue
+        if committed and "reruns" in folder.relative_to(root).parts:
             continue
         h = read_json(folder / "config.json").get("config_hash")
         if h:
@@ -77,10 +81,11 @@ def pair(
     """(rerun folder, committed folder) for every finished rerun, matched by config hash;
     ``ValueError`` naming every rerun without a committed twin. A rerun folder inside the
     committed one (``results/reruns/...``) is left out of the committed side, so no rerun
-    is its own twin. ``lenient``: return ``(pairs, reruns without a twin)`` instead of
-    refusing (``reproduce-all --against``, where a --quick run has no twin)."""
+    is its own twin, and so is every other ``reruns/`` folder there. ``lenient``: return
+    ``(pairs, reruns without a twin)`` instead of refusing (``reproduce-all --against``,
+    where a --quick run has no twin)."""
     reruns = _runs_by_hash(rerun_root)
-    committed = _runs_by_hash(committed_root, skip=rerun_root)
+    committed = _runs_by_hash(committed_root, skip=rerun_root, committed=True)
     if not reruns and not lenient:
         raise ValueError(f"no finished run under {rerun_root} (nothing to compare)")
     pairs = [(p, committed[h]) for h, p in reruns.items() if h in committed]
@@ -236,7 +241,7 @@ def overall(df: pd.DataFrame) -> tuple[str, int, float]:
     return ("differs" if n else "consistent"), n, float(df["p_family"].min())
 
 
-def _g(x: float) -> str:
+def fmt_value(x: float) -> str:
     return "NA" if not math.isfinite(x) else (f"{x:,.0f}" if abs(x) >= 1000 else f"{x:.3f}")
 
 
@@ -302,11 +307,11 @@ def markdown(df: pd.DataFrame, rerun_root: Path, machines: Sequence[str] = ()) -
     header += ["committed, all seeds", "distance (SE)", "family-wise p"]
     header += ["differs beyond", "verdict"]
     rows = [
-        [r["group"], r["quantity"], r["rerun_seeds"], _g(r["rerun_mean"]),
-         _g(r["committed_same_seeds_mean"]),
-         f"{_g(r['committed_mean'])} ({r['committed_seeds']} seeds)",
+        [r["group"], r["quantity"], r["rerun_seeds"], fmt_value(r["rerun_mean"]),
+         fmt_value(r["committed_same_seeds_mean"]),
+         f"{fmt_value(r['committed_mean'])} ({r['committed_seeds']} seeds)",
          f"{r['distance_se']:.2f}", f"{r['p_family']:.3f}",
-         _g(r["differs_beyond"]) if math.isfinite(r["differs_beyond"]) else "never",
+         fmt_value(r["differs_beyond"]) if math.isfinite(r["differs_beyond"]) else "never",
          f"**{r['verdict']}**"]
         for _, r in df.iterrows()
     ]  # fmt: skip

@@ -9,6 +9,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
+from . import cost
 from .config import ExperimentConfig
 from .runlog import is_finished, read_json
 
@@ -72,6 +73,8 @@ def run_all(
     print(f"{label}: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
     if not todo:
         return 0
+    if launcher == "local":  # under Ray the cluster's size decides, not this machine's
+        print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
     progress = Progress(label, len(todo), slots=jobs)
     if launcher == "ray":
         from .launch_ray import run_ray

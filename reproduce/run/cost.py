@@ -1,0 +1,68 @@
+"""What a plan will cost, printed before it trains: the runs, the CPUs, and the wall time
+estimated from the committed runs of the same configs (their manifests' ``wall_time_s``,
+matched by config hash). Torch-free; reads only JSON."""
+
+from __future__ import annotations
+
+import heapq
+import os
+from pathlib import Path
+
+from .identity import CHECKOUT
+from .runlog import read_json
+
+REFERENCE = CHECKOUT / "results"
+"""The committed runs whose wall times the estimate uses (absent in an installed package:
+then there is no estimate)."""
+
+
+def cpus() -> int:
+    """The CPUs this process may run on (its affinity, as ``nproc`` counts them)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def committed_times(reference: Path = REFERENCE) -> dict[str, tuple[float, str]]:
+    """Config hash -> (wall time in s, CPU model) of every finished run under ``reference``,
+    but for its ``reruns/`` (retrained under other kernels, some emulated, so slower)."""
+    out: dict[str, tuple[float, str]] = {}
+    for manifest in sorted(Path(reference).rglob("manifest.json")):
+        if "reruns" in manifest.relative_to(reference).parts:
+            continue
+        m = read_json(manifest)
+        if m.get("status") == "finished" and m.get("config_hash") and m.get("wall_time_s"):
+            cpu = str(m.get("hardware", {}).get("processor") or "an unrecorded CPU")
+            out.setdefault(m["config_hash"], (float(m["wall_time_s"]), cpu))
+    return out
+
+
+def makespan(times: list[float], jobs: int) -> float:
+    """Wall time of ``times`` run in plan order on ``jobs`` slots, each run taking the
+    first slot to come free (as the process pool does)."""
+    slots = [0.0] * max(1, min(jobs, len(times)))
+    for t in times:
+        heapq.heapreplace(slots, slots[0] + t)
+    return max(slots)
+
+
+def line(configs: list, jobs: int, reference: Path = REFERENCE) -> str:
+    """One line: runs to train, jobs, CPUs, and the estimate (or why there is none)."""
+    n, free = len(configs), cpus()
+    head = f"{n} run(s) to train, {jobs} at a time, {free} CPU(s) here (one torch thread each)"
+    if jobs > free:
+        head += "; more jobs than CPUs: runs share cores and each takes longer"
+    known = committed_times(reference) if Path(reference).is_dir() else {}
+    twins = [known[c.hash()] for c in configs if c.hash() in known]
+    if not twins:
+        return f"{head}; no estimate: no committed run under {reference} has these configs"
+    times = [t for t, _ in twins]
+    mean = sum(times) / len(times)
+    filled = [known[c.hash()][0] if c.hash() in known else mean for c in configs]
+    wall = makespan(filled, jobs)
+    machines = ", ".join(sorted({cpu for _, cpu in twins}))
+    part = "" if len(twins) == n else f" ({n - len(twins)} without a twin taken at the mean)"
+    return (f"{head}; estimated wall time {wall / 3600:.1f} h from the {len(twins)} "
+            f"committed twin(s)' times{part}, {mean / 60:.1f} min a run on {machines}; "
+            "another or busier machine differs, and resumed runs take less")  # fmt: skip

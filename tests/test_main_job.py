@@ -1,0 +1,97 @@
+"""The main job is a reproduction: ``make run`` retrains into a folder of its own and ends
+with the rerun comparison against the committed ``results/``; ``make figures`` and
+``verify-results`` stay on the committed folder; ``JOBS`` is the CPU count; a wrong Python
+is named at once; a protocol says what it will cost before it trains."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+from reproduce import commands
+from reproduce.cli import main_all
+from reproduce.protocol import EXPERIMENTS, METHODS, SEEDS
+from reproduce.run import cost
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _dry(*args: str) -> str:
+    res = subprocess.run(["make", "-n", *args], cwd=ROOT, capture_output=True, text=True,
+                         env={**os.environ, "MAKEFLAGS": ""}, check=True)  # fmt: skip
+    return res.stdout
+
+
+def test_make_run_retrains_into_its_own_folder_and_compares_with_the_committed_one():
+    run = _dry("run", f"VENV={ROOT / '.venv'}")
+    assert re.search(r"reproduce-all --jobs \d+ --results out/run --against results", run)
+    assert "--results results" in _dry("figures")
+    assert "--results out/elsewhere --against results" in _dry("run", "RESULTS=out/elsewhere")
+    assert "--jobs 3 " in _dry("run", "JOBS=3")
+    nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    assert f"--jobs {nproc} " in run
+
+
+def test_make_names_python_bin_when_it_is_not_3_11(tmp_path):
+    fake = tmp_path / "python3"
+    fake.write_text("#!/bin/sh\n[ \"$1\" = --version ] && echo 'Python 3.9.18'\nexit 1\n")
+    fake.chmod(0o755)
+    res = subprocess.run(["make", "setup", f"PYTHON_BIN={fake}", f"VENV={tmp_path / 'venv'}"],
+                         cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    assert res.returncode != 0
+    assert "needs Python 3.11" in res.stderr and "Python 3.9.18" in res.stderr
+    assert "PYTHON_BIN=/path/to/python3.11" in res.stderr
+    assert not (tmp_path / "venv").exists()  # stopped before anything was installed
+
+
+def test_a_rerun_of_committed_seeds_ends_with_the_verdict_and_writes_it(tmp_path):
+    group = Path("runs") / "tracking" / "maddpg"
+    for seed in (0, 1, 2):
+        shutil.copytree(ROOT / "results" / group / f"seed{seed}", tmp_path / group / f"seed{seed}")
+    screen = commands.rerun_step(tmp_path, ROOT / "results")
+    assert screen.startswith("Rerun against the committed runs")
+    assert "CONSISTENT" in screen and "0 of 6 rows differ" in screen
+    written = (tmp_path / commands.RERUN_FILE).read_text()
+    assert written.startswith("# Rerun against the committed runs: **consistent**")
+    assert "3 run(s) compared" in screen and "standard errors" in screen
+
+
+def test_the_committed_folder_is_not_compared_with_itself(capsys):
+    screen = commands.rerun_step(ROOT / "results", ROOT / "results")
+    assert screen.startswith("rerun comparison skipped: --results")
+
+
+def test_a_folder_without_runs_skips_the_comparison_without_failing(tmp_path, capsys):
+    (tmp_path / "README.md").write_text("# x\n\n## Summary: claims\n\n| a |\n\n## Next\n")
+    assert commands.rerun_step(tmp_path, ROOT / "results").endswith("holds no finished run.\n")
+    assert commands.summary_screen(tmp_path).startswith("## Summary: claims\n\n| a |")
+
+
+def test_the_cost_line_estimates_from_the_committed_twins_and_says_when_it_cannot():
+    plan = commands.protocol(EXPERIMENTS, METHODS, SEEDS, False, {})
+    line = cost.line(plan, 2)
+    assert line.startswith("40 run(s) to train, 2 at a time")
+    assert "from the 40 committed twin(s)' times" in line
+    quick = commands.protocol(EXPERIMENTS, METHODS, [0], True, {})
+    assert "no estimate: no committed run" in cost.line(quick, 2)
+    assert "more jobs than CPUs" in cost.line(plan, cost.cpus() + 1)
+    assert cost.makespan([3.0, 1.0, 1.0, 1.0], 2) == 3.0
+    assert cost.makespan([1.0] * 5, 2) == 3.0
+
+
+def test_the_readme_states_the_estimate_the_code_computes():
+    hours = re.search(
+        r"\((\d+\.\d) h for the 40 runs two at a time", (ROOT / "README.md").read_text()
+    )
+    assert hours, "README.md no longer states the protocol's estimate"
+    line = cost.line(commands.protocol(EXPERIMENTS, METHODS, SEEDS, False, {}), 2)
+    assert f"estimated wall time {hours.group(1)} h" in line
+
+
+def test_reproduce_all_refuses_a_missing_committed_folder_by_name(tmp_path, capsys):
+    assert main_all(["--quick", "--seeds", "0", "--results", str(tmp_path / "r"),
+                     "--against", str(tmp_path / "nowhere"), "--no-tensorboard"]) == 2  # fmt: skip
+    assert "--against" in capsys.readouterr().err
