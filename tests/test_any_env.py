@@ -34,7 +34,8 @@ def spread(tmp_path_factory):
     argv = ["train", "--env", SPREAD, "--method", "mptnce", "--quick", "--results", str(root),
             *_sets(*SHORT, "env.continuous_actions=true", "env.N=2")]  # fmt: skip
     assert main(argv) == 0
-    return root, root / "env_runs" / "mpe2.simple_spread_v3.parallel_env" / "mptnce" / "seed0"
+    env = "mpe2.simple_spread_v3.parallel_env@N=2,continuous_actions=true"  # env_run.env_label
+    return root, root / "env_runs" / env / "mptnce" / "seed0"
 
 
 def test_continuous_run_folder_is_a_run_the_analysis_reads(spread):

@@ -9,11 +9,16 @@ field of ``EnvRunConfig`` (the learner's PARL settings by default, the protocol'
 budget, windows, evaluations and checkpoints). The env is wrapped by ``any_env.py``
 (which spaces it takes and how).
 
-A run lives in ``<results>/env_runs/<MODULE>.<FACTORY>/<method>/seed<k>/`` with the files
-of a paper run (``runlog.py``): config and hash, manifest (plus ``env_package``: the env
-module's distribution and version), ``returns.npz``, ``learn.npz``, ``eval.json``, the
-actors at mid-training and at the end, the final learner; it checkpoints, resumes bit for
-bit, is skipped when finished and refused under another config, as ``train.py``'s runs.
+A run lives in ``<results>/env_runs/<MODULE>.<FACTORY>[@<env kwargs>]/<method>/seed<k>/``
+(``env_label``: ``@N=4,continuous_actions=true`` where ``--set env.KEY=VALUE`` gave any,
+so runs under other keyword arguments never share a folder) with the files of a paper
+run (``runlog.py``): config and hash, manifest (plus ``env_package``: the env module's
+distribution and version), ``returns.npz``, ``learn.npz``, ``eval.json``, the actors at
+mid-training and at the end, the final learner; it checkpoints, resumes bit for bit, is
+skipped when finished and refused under another config, as ``train.py``'s runs.
+``reproduce all --env`` trains a plan of them (``plan``: methods x seeds) through the
+paper protocol's launcher, ``reproduce status --env`` reports it, ``reproduce config
+--describe --env`` lists the fields of ``EnvRunConfig`` and the factory's arguments.
 
 Teams. ``returns.npz``'s ``teams`` follow ``runlog.teams_of`` (agents named ``adversary*``
 / ``leadadversary*`` / ``detector*`` are ``detection``, all others ``interference``), so
@@ -121,9 +126,64 @@ def resolve(spec: str, method: str, seed: int, is_quick: bool, overrides: dict) 
     return cfg.with_overrides(overrides) if overrides else cfg
 
 
+def plan(
+    spec: str, methods, seeds, is_quick: bool, overrides: dict, build: bool = False
+) -> list[EnvRunConfig]:
+    """``reproduce all --env`` / ``status --env``: every (method, seed) run of one env, seed
+    by seed (as ``reproduce.commands.protocol`` orders the paper's). The factory is
+    imported first (``ValueError`` naming what is wrong); with ``build``, the env is built
+    once under the plan's keyword arguments and its spaces checked, so that a bad ``--set
+    env.KEY=VALUE`` is refused before any run, not once per run."""
+    from .any_env import load_factory
+
+    load_factory(spec)
+    runs = [resolve(spec, m, s, is_quick, overrides) for s in seeds for m in methods]
+    if build:
+        make_env(runs[0]).close()
+    return runs
+
+
+LABEL_MAX = 80
+"""The longest readable ``@k=v,...`` suffix of an env folder; longer ones are hashed."""
+_KEY = re.compile(r"[A-Za-z_]\w*", re.ASCII)
+_BARE = re.compile(r"[A-Za-z_][\w.+-]*", re.ASCII)
+_SAFE = re.compile(r"[\w.+=,-]*", re.ASCII)
+_JSON_WORDS = ("true", "false", "null", "NaN", "Infinity")
+
+
+def env_label(kwargs: dict[str, Any]) -> str:
+    """The env folder's suffix that says which keyword arguments the factory gets: ``""``
+    for none (the folder is ``<MODULE>.<FACTORY>``), else ``@k1=v1,k2=v2`` with the keys
+    sorted and the values as JSON, a string bare where it cannot be read as anything else
+    (``@N=4,continuous_actions=true,render_mode=rgb_array``). Where that would be longer
+    than ``LABEL_MAX`` or hold a character that is not safe in a file name or a shell
+    word (lists, dicts, quoted strings), ``@env-<12 hex digits of the arguments' sha256>``
+    (each run's ``config.json`` says what they are). Different arguments give different
+    suffixes."""
+    if not kwargs:
+        return ""
+    parts = []
+    for key in sorted(kwargs):
+        value = kwargs[key]
+        bare = isinstance(value, str) and _BARE.fullmatch(value) and value not in _JSON_WORDS
+        text = value if bare else json.dumps(value, sort_keys=True, separators=(",", ":"))
+        parts.append(f"{key}={text}")
+    label = ",".join(parts)
+    keys_ok = all(_KEY.fullmatch(k) for k in kwargs)
+    if keys_ok and len(label) <= LABEL_MAX and _SAFE.fullmatch(label):
+        return f"@{label}"
+    blob = json.dumps(kwargs, sort_keys=True, default=list).encode()
+    return f"@env-{hashlib.sha256(blob).hexdigest()[:12]}"
+
+
+def env_folder(results: Path, cfg: EnvRunConfig) -> Path:
+    """``<results>/env_runs/<MODULE>.<FACTORY><env_label>``: the runs of one env under
+    one set of keyword arguments (one figure of ``reproduce env-curves``)."""
+    return Path(results) / FOLDER / (cfg.experiment.replace(":", ".") + env_label(cfg.env))
+
+
 def run_folder(results: Path, cfg: EnvRunConfig) -> Path:
-    env = cfg.experiment.replace(":", ".")
-    return Path(results) / FOLDER / env / cfg.method / f"seed{cfg.seed}"
+    return env_folder(results, cfg) / cfg.method / f"seed{cfg.seed}"
 
 
 def make_env(cfg: EnvRunConfig, seed: Any = None) -> ParallelVectorEnv:
