@@ -140,9 +140,14 @@ def build_parser() -> argparse.ArgumentParser:
                                        "eval": "re-evaluate finished runs"}[name])  # fmt: skip
         p.add_argument(
             "--experiments",
-            default=",".join(EXPERIMENTS),
+            default=None,
             help="comma-separated subset of " + ",".join(EXPERIMENTS),
         )
+        if name != "eval":
+            p.add_argument("--env", default=None, metavar="MODULE:FACTORY",
+                           help="instead of --experiments: the runs of train --env on this "
+                                "PettingZoo ParallelEnv, --methods x --seeds "
+                                "(<results>/env_runs/)")  # fmt: skip
         p.add_argument(
             "--methods",
             default=",".join(METHODS),
@@ -244,8 +249,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="also write the markdown here")
     p = sub.add_parser("config", help="every config field, its default and its reading (D-ID)")
     p.add_argument("--describe", action="store_true", help="print the fields (the default)")
-    p.add_argument("--experiment", choices=SCENES, default="prediction",
+    p.add_argument("--experiment", choices=SCENES, default=None,
                    help="whose scene fields (default prediction)")  # fmt: skip
+    p.add_argument("--env", default=None, metavar="MODULE:FACTORY",
+                   help="instead of --experiment: the fields of a train --env run and the "
+                        "factory's keyword arguments (env.*)")  # fmt: skip
     p = sub.add_parser("regenerate-mid", help="retrain seed 0's runs to half-way for "
                        "their mid-training policy (Fig. 4b), checking the returns")  # fmt: skip
     p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
@@ -316,9 +324,13 @@ def _dispatch(args) -> int:
             print(path)
         return 0
     if args.command == "config":
-        from .run.describe import describe_run
+        from .run.describe import describe_env_run, describe_run
 
-        print(describe_run(args.experiment))
+        if args.env is not None and args.experiment is not None:
+            raise ValueError(f"config takes one of --experiment (one of {', '.join(SCENES)}) "
+                             "or --env MODULE:FACTORY, not both")  # fmt: skip
+        print(describe_run(args.experiment or "prediction") if args.env is None
+              else describe_env_run(args.env))  # fmt: skip
         return 0
     if args.command == "regenerate-mid":
         from .run.mid_policy import regenerate_all
@@ -374,15 +386,30 @@ def _dispatch(args) -> int:
         cfg = commands.resolve(args.experiment, args.method, args.seed, args.quick, overrides)
         print(commands.train_one(cfg, args.results))
         return 0
-    experiments = _choices(args.experiments, EXPERIMENTS, "--experiments")
+    env = getattr(args, "env", None)
+    if env is not None and args.experiments is not None:
+        raise ValueError(f"{args.command} takes one of --experiments (a comma-separated "
+                         f"subset of {','.join(EXPERIMENTS)}) or --env MODULE:FACTORY, not "
+                         "both")  # fmt: skip
+    given = args.experiments
+    experiments = _choices(",".join(EXPERIMENTS) if given is None else given, EXPERIMENTS,
+                           "--experiments")  # fmt: skip
     methods = _choices(args.methods, METHODS, "--methods")
     seeds = args.seeds or (parse_seeds("0-1") if args.quick else parse_seeds(DEFAULT_SEEDS))
-    plan = commands.protocol(experiments, methods, seeds, args.quick, overrides)
+    if env is not None:
+        from .run import env_run
+
+        plan = env_run.plan(env, methods, seeds, args.quick, overrides, args.command == "all")
+        if args.command == "status":
+            print(f"env runs in {env_run.env_folder(args.results, plan[0])}/")
+    else:
+        plan = commands.protocol(experiments, methods, seeds, args.quick, overrides)
     if args.command == "all":
         if args.address and args.launcher != "ray":
             raise ValueError("--address needs --launcher ray")
-        return commands.run_all(plan, args.results, args.jobs, launcher=args.launcher,
-                                address=args.address)  # fmt: skip
+        return commands.run_all(plan, args.results, args.jobs,
+                                label="protocol" if env is None else "env runs",
+                                launcher=args.launcher, address=args.address)  # fmt: skip
     if args.command == "status":
         return commands.status(plan, args.results)
     return commands.eval_runs(plan, args.results, args.scenes)

@@ -42,7 +42,10 @@ def check_device(cfg: ExperimentConfig) -> None:
 def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Path:
     check_device(cfg)
     _init_worker()
-    from .train import train
+    if isinstance(cfg, ExperimentConfig):
+        from .train import train
+    else:  # an --env run (reproduce all --env; reproduce/run/env_run.py)
+        from .env_run import train
 
     return train(cfg, results, progress=progress)
 
@@ -166,7 +169,7 @@ def status(plan: list, results: Path) -> int:
     for item in plan:
         cfg, root = item if isinstance(item, tuple) else (item, Path(results))
         folder = run_folder(root, cfg)
-        label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
+        label = "/".join(folder.parts[-3:])  # <experiment or env folder>/<method>/seed<k>
         stored = folder / "config.json"
         if stored.exists() and read_json(stored).get("config_hash") != cfg.hash():
             conflicts.append(label)
