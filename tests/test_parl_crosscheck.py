@@ -5,7 +5,9 @@ environment (``make parl-venv``) and is skipped, with that reason, where it is a
 from __future__ import annotations
 
 import json
+import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -228,7 +230,7 @@ def test_an_interrupted_parl_run_resumes_bit_for_bit(tmp_path):
     assert driver(straight) == "trained"  # one at a time: the two cores are busy
     assert driver(crashed, "--stop-after", "60") == "stopped"
     folder = settings.run_folder(crashed, 0)
-    assert (folder / "resume.pkl").exists() and not (folder / "manifest.json").exists()
+    assert (folder / "resume.npz").exists() and not (folder / "manifest.json").exists()
     assert settings.read_state(folder, settings.resolve(0, settings.parse_set(sets))) == (
         "unfinished"
     )
@@ -242,7 +244,7 @@ def test_an_interrupted_parl_run_resumes_bit_for_bit(tmp_path):
     assert m[0]["env_steps"] == m[1]["env_steps"] == 120 * 25
     assert (m[0]["resumes"], m[1]["resumes"]) == (0, 1)
     assert m[1]["wall_time_s"] > 0 and m[1]["config_hash"] == m[0]["config_hash"]
-    assert not any((r.folder / "resume.pkl").exists() for r in runs)
+    assert not any((r.folder / "resume.npz").exists() for r in runs)
 
 
 # ---------------------------------------------------------------- the report (no paddle)
@@ -277,7 +279,10 @@ def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tm
     assert (df[df["measure"] == "stable_reward"]["verdict"] == "differs").all()
     paths = pct.write(tmp_path)
     text = (tmp_path / "parl_crosscheck" / "table.md").read_text()
-    assert "Verdict rule (written before the runs)" in text and "PARL / ours = **8.00x**" in text
+    assert "PARL / ours = **8.00x**" in text
+    unknown = "start or finish not recorded"
+    assert (f"Verdict rule (committed in 9098fd5 at 2026-12-17 05:01 UTC, our side's 10 runs: "
+            f"{unknown}, PARL's 10 runs: {unknown})") in text  # fmt: skip
     assert "**Verdict, PARL - ours** (10 and 10 seeds): " in text
     assert "They differ in stable reward (D23) for all agents" in text
     assert {p.name for p in paths} >= {"table.md", "table.csv", "wall_times.csv", "fig_curves.png"}
@@ -295,6 +300,77 @@ def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tm
     text = (tmp_path / "parl_crosscheck" / "table.md").read_text()
     assert "PARL / ours = **6.00x**" in text
     assert "give or take): 5 runs, mean 1000 s, PARL / ours = **4.00x**" in text
+
+
+def _times(results, where, method, starts, ends, processor="CPU X"):
+    """Give the runs of ``_side`` start and finish times (minutes after 00:00) and a CPU."""
+    from reproduce.run.runlog import atomic_write_json
+
+    for seed, (start, end) in enumerate(zip(starts, ends, strict=True)):
+        m = results / where / "runs" / "simple_tag" / method / f"seed{seed}" / "manifest.json"
+        atomic_write_json(m, {**json.loads(m.read_text()),
+                              "started_utc": f"2026-12-17T{start // 60:02d}:{start % 60:02d}:00Z",
+                              "finished_utc": f"2026-12-17T{end // 60:02d}:{end % 60:02d}:00Z",
+                              "hardware": {"processor": processor, "cpus": 4}})  # fmt: skip
+
+
+def test_the_rule_line_says_when_the_rule_came_from_the_manifests(tmp_path):
+    """Not a written-in "before the runs": which runs of each side had finished, were
+    training or had not started when the rule's commit was made."""
+    from reproduce.analysis import parl_crosscheck_table as pct
+
+    _side(tmp_path, "benchmark", "maddpg", range(4))
+    _side(tmp_path, "parl_crosscheck", "parl", range(5))
+    _times(tmp_path, "benchmark", "maddpg", [0, 10, 20, 30], [9, 19, 29, 39])
+    _times(tmp_path, "parl_crosscheck", "parl", [0, 50, 50, 70, 80], [60, 100, 55, 90, 99])
+    by_side = pct.side_runs(tmp_path)
+    at_58 = pct.rule_timing(by_side, ("abc1234", "2026-12-17T00:58:00Z"))
+    assert at_58 == ("committed in abc1234 at 2026-12-17 00:58 UTC, after our side's 4 runs had "
+                     "finished, after PARL's seed 2 had finished, while PARL's seeds 0 and 1 "
+                     "trained, before PARL's seeds 3 and 4 started")  # fmt: skip
+    before = pct.rule_timing(by_side, ("abc1234", "2026-12-16T23:00:00Z"))
+    assert before.endswith("before our side's 4 runs started, before PARL's 5 runs started")
+    pct.write(tmp_path)
+    text = (tmp_path / "parl_crosscheck" / "table.md").read_text()
+    assert f"Verdict rule ({pct.rule_timing(by_side)})." in text
+    assert "(ours on 'CPU X', 4 CPUs, started 2026-12-17; PARL on 'CPU X', 4 CPUs" in text
+
+
+def test_the_spread_the_rule_quotes_is_computed_from_the_runs(tmp_path):
+    """The rule's "that spread is a-b% of the mean" is each side's across-seed sd of the
+    stable reward over its mean, per curve, as the runs give it, not a written-in range."""
+    from reproduce.analysis import parl_crosscheck_table as pct
+
+    _side(tmp_path, "benchmark", "maddpg", range(10))
+    _side(tmp_path, "parl_crosscheck", "parl", range(10), shift=30.0)
+    _check_spread(tmp_path, pct.write(tmp_path)[2].read_text())
+
+
+def test_the_committed_table_quotes_the_committed_runs_spread():
+    _check_spread(ROOT / "results", (ROOT / "results/parl_crosscheck/table.md").read_text())
+
+
+def _check_spread(results: Path, text: str) -> None:
+    from reproduce.analysis import parl_crosscheck_table as pct
+
+    by_side = pct.side_runs(results)
+    want = {}
+    for side in ("ours", "parl"):
+        vals = pct._values(by_side[side])
+        for curve in pct.CURVES:
+            x = vals[curve, "stable_reward"]
+            want[side, curve] = round(100 * np.std(x, ddof=1) / abs(np.mean(x)), 1)
+    m = re.search(r"that spread is ([\d.]+)-([\d.]+)% of the mean stable reward in these runs, "
+                  r"ours ([\d.]+) / ([\d.]+) / ([\d.]+)%, PARL ([\d.]+) / ([\d.]+) / ([\d.]+)%",
+                  text)  # fmt: skip
+    assert m, "the rule's spread sentence changed: update this test with it"
+    got = [float(g) for g in m.groups()]
+    assert got[2:] == [want[s, c] for s in ("ours", "parl") for c in pct.CURVES]
+    assert got[:2] == [min(want.values()), max(want.values())]
+    n = len(by_side["ours"])
+    half = 1.96 * math.sqrt(2 / n) if n == len(by_side["parl"]) else None
+    if half is not None and half * min(want.values()) > 10:
+        assert f"a fixed 10% margin could not be met with {n} seeds a side" in text
 
 
 @pytest.mark.parametrize(

@@ -5,11 +5,13 @@ with its interval, an equivalence verdict; both sides' curves in one figure; and
 sides' wall times, side by side, with the speed ratio.
 
 Ours are the standard benchmark's MADDPG runs of ``simple_tag`` (PARL's settings, the
-same env config), reused as they are. The verdict rule was committed before the first
-PARL run finished: ``RULES``. Where the control's runs exist (ours in PARL's update order,
-``reproduce/run/crosscheck_control.py``), the same rule compares PARL with them and them
-with ours, in a section of its own (``table_control.csv``); without them every output is
-what it was before the control existed.
+same env config), reused as they are. The verdict rule, ``RULES``, was committed in
+``RULE_COMMIT`` while the first two PARL runs trained, before either finished, and after our
+side's runs had finished; the report states when from the manifests (``rule_timing``), and
+the spread it quotes from the runs (``spread``). Where the control's runs exist (ours in
+PARL's update order, ``reproduce/run/crosscheck_control.py``), the same rule compares PARL
+with them and them with ours, in a section of its own (``table_control.csv``); without them
+the rest of every output is what it was before the control existed.
 """
 
 from __future__ import annotations
@@ -40,16 +42,20 @@ CURVES = {"overall": "all agents", "detection": "adversaries", "interference": "
 MEASURES = {"stable_reward": "stable reward (D23)", "stable_time": "stable time (D22)"}
 MIN_SEEDS = 3
 RULES = (
-    "Verdict rule (written before the runs). Difference = PARL mean - ours mean, with its "
+    "Verdict rule ({timing}). Difference = PARL mean - ours mean, with its "
     f"95% bootstrap interval ({stats.N_BOOT} resamples, seeds resampled within each side). "
     "Margin m = the pooled across-seed standard deviation of the two sides (the learner "
-    "should matter less than a change of seed; on simple_tag that spread is 20-30% of the "
-    "mean, so a fixed 10% margin could not be met with 10 seeds). 'equivalent' if the "
+    "should matter less than a change of seed; {spread}). 'equivalent' if the "
     "interval lies within [-m, +m]; otherwise 'differs' if it excludes 0; otherwise "
     f"'inconclusive'; 'inconclusive' too with fewer than {MIN_SEEDS} seeds a side. The "
     "standardized difference is the difference / m, its interval the interval / m. A "
     "stable time that never settled counts as the 25,000-episode budget."
 )
+"""The rule, with ``{timing}`` (``rule_timing``) and ``{spread}`` (``spread``) filled in
+from the runs."""
+RULE_COMMIT = ("9098fd5", "2026-12-17T05:01:12Z")
+"""The commit that added ``RULES`` and its commit time in UTC (``git log``; a test checks
+both against the history where it is at hand)."""
 
 
 def side_runs(results: Path) -> dict[str, list[RunLog]]:
@@ -153,6 +159,107 @@ def wall_times(by_side: dict[str, list[RunLog]]) -> pd.DataFrame:
     return pd.DataFrame(rows).sort_values(["side", "seed"], ignore_index=True)
 
 
+def _seeds(seeds: list[int]) -> str:
+    """0 and 1 / 2-9 / 0, 3-5: three or more consecutive seeds as a range."""
+    out: list[list[int]] = []
+    for seed in sorted(seeds):
+        if out and seed == out[-1][-1] + 1:
+            out[-1].append(seed)
+        else:
+            out.append([seed])
+    parts = [f"{g[0]}-{g[-1]}" if len(g) > 2 else ", ".join(map(str, g)) for g in out]
+    return " and ".join(parts[0].split(", ")) if len(seeds) == 2 else ", ".join(parts)
+
+
+def _times(run: RunLog) -> tuple[str | None, str | None]:
+    m = read_json(Path(run.folder) / "manifest.json")
+    return m.get("started_utc"), m.get("finished_utc")
+
+
+WHOSE = {"ours": "our side's", "parl": "PARL's"}
+
+
+def rule_timing(by_side: dict[str, list[RunLog]], commit: tuple[str, str] = RULE_COMMIT) -> str:
+    """When ``RULES`` was committed against each side's runs, from their manifests' start
+    and finish times (ISO UTC strings compare in time order)."""
+    sha, at = commit
+    parts = []
+    for side in SIDES:
+        runs = by_side.get(side, [])
+        when = {"done": [], "running": [], "after": [], "unknown": []}
+        for run in runs:
+            start, end = _times(run)
+            key = ("unknown" if not start or not end else "after" if start > at
+                   else "running" if end > at else "done")  # fmt: skip
+            when[key].append(int(run.seed))
+        for key, text in (("done", "after {} had finished"), ("running", "while {} trained"),
+                          ("after", "before {} started"),
+                          ("unknown", "{}: start or finish not recorded")):  # fmt: skip
+            if when[key]:
+                whose, seeds = WHOSE[side], when[key]
+                runs_ = (f"{len(runs)} runs" if len(seeds) == len(runs) else
+                         f"seed{'s' if len(seeds) > 1 else ''} {_seeds(seeds)}")  # fmt: skip
+                parts.append(text.format(f"{whose} {runs_}"))
+    stamp = at.replace("T", " ").removesuffix("Z")[:16]
+    return f"committed in {sha} at {stamp} UTC, " + ", ".join(parts)
+
+
+def spread(by_side: dict[str, list[RunLog]]) -> str:
+    """The across-seed sd of each side's stable reward as a % of its mean, per curve, and
+    what it means for a fixed 10% margin (a normal 95% interval's half-width)."""
+    pct, n = {}, {}
+    for side in SIDES:
+        vals = _values(by_side.get(side, []))
+        for curve in CURVES:
+            x = vals.get((curve, "stable_reward"), np.array([]))
+            n[side] = x.size
+            sd = np.std(x, ddof=1) if x.size > 1 else math.nan
+            pct[side, curve] = 100 * sd / abs(x.mean()) if x.size > 1 and x.mean() else math.nan
+    values = [v for v in pct.values() if math.isfinite(v)]
+    if not values:
+        return "on simple_tag that spread is not known yet (fewer than 2 seeds a side)"
+    each = ", ".join(
+        f"{SHORT[s]} " + " / ".join(f"{pct[s, c]:.1f}" for c in CURVES) + "%" for s in SIDES
+    )
+    text = (
+        f"on simple_tag that spread is {min(values):.1f}-{max(values):.1f}% of the mean "
+        f"stable reward in these runs, {each} for {' / '.join(CURVES.values())}"
+    )
+    if min(n.values()) < 2:
+        return text
+    half = 1.96 * math.sqrt(1 / n["ours"] + 1 / n["parl"])
+    lo, hi = half * min(values), half * max(values)
+    verb = "could not be met" if lo > 10 else "could be met" if hi <= 10 else "could not always"
+    seeds = f"{n['ours']} seeds a side" if n["ours"] == n["parl"] else (
+        f"{n['ours']} and {n['parl']} seeds")  # fmt: skip
+    return text + (
+        f"; so a fixed 10% margin {verb} with {seeds}, where a 95% interval's half-width, "
+        f"1.96 sd sqrt(1/n + 1/n), is alone {lo:.1f}-{hi:.1f}% of the mean"
+    )
+
+
+def machines(walls: pd.DataFrame, by_side: dict[str, list[RunLog]]) -> str:
+    """Where each side was timed: the CPU model and CPU count its manifests record, and
+    the days its runs started."""
+    out = []
+    for side in SIDES:
+        runs = by_side.get(side, [])
+        if not runs:
+            continue
+        hw = [read_json(Path(r.folder) / "manifest.json").get("hardware", {}) for r in runs]
+        cpu = sorted({str(h.get("processor", "CPU not recorded")) for h in hw})
+        cpus = sorted({int(h["cpus"]) for h in hw if h.get("cpus")})
+        starts = walls[walls["side"] == side]["started_utc"]
+        days = sorted({t[:10] for t in starts if isinstance(t, str)})
+        where = " or ".join(f"'{c}'" for c in cpu)
+        if cpus:
+            where += f", {' or '.join(map(str, cpus))} CPUs"
+        if days:
+            where += f", started {days[0]}" + (f" to {days[-1]}" if len(days) > 1 else "")
+        out.append(f"{SHORT[side]} on {where}")
+    return "; ".join(out)
+
+
 def _f(x: float, digits: int = 2) -> str:
     if not math.isfinite(float(x)):
         return "NA"
@@ -246,6 +353,7 @@ def control_markdown(control: dict[tuple[str, str], pd.DataFrame], walls: pd.Dat
 def table_markdown(
     df: pd.DataFrame,
     walls: pd.DataFrame,
+    by_side: dict[str, list[RunLog]],
     control: dict[tuple[str, str], pd.DataFrame] | None = None,
 ) -> str:
     speed = []
@@ -273,7 +381,7 @@ def table_markdown(
         "`simple_tag`, against our MADDPG (batched, simultaneous updates) on the same scene "
         "and settings (`results/benchmark/runs/simple_tag/maddpg/`), 25,000 episodes each.",
         "",
-        RULES,
+        RULES.format(timing=rule_timing(by_side), spread=spread(by_side)),
         "",
         comparison_markdown(df),
         verdict_sentence(df),
@@ -286,7 +394,12 @@ def table_markdown(
             "an upper bound)." + quiet_text
             if len(loads)
             else "."
-        ),
+        )
+        + f" Both ratios are of this machine type, as the manifests record it ("
+        f"{machines(walls, by_side)}), each side timed on its own days, not both in one "
+        "run; another CPU gives "
+        "another ratio (REPRODUCIBILITY.md, the PARL crosscheck, quotes one measured "
+        "elsewhere).",
         "",
     ]
     if control:
@@ -335,7 +448,7 @@ def write(results: Path) -> list[Path]:
     paths = [out / "table.csv", out / "wall_times.csv", out / "table.md"]
     atomic_write_bytes(paths[0], _csv_bytes(df))
     atomic_write_bytes(paths[1], _csv_bytes(walls))
-    atomic_write_bytes(paths[2], table_markdown(df, walls, control).encode())
+    atomic_write_bytes(paths[2], table_markdown(df, walls, by_side, control).encode())
     if control:
         paths.append(out / "table_control.csv")
         long = pd.concat(
