@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import ExperimentConfig
-from .runlog import is_finished, read_json
+from .runlog import is_finished, load_checkpoint, read_json
 
 
 def _config(folder: Path) -> ExperimentConfig:
@@ -35,7 +35,6 @@ def regenerate(folder: Path) -> str:
     from .train import _half, run_folder, train
 
     _init_worker()
-    import torch
 
     folder = Path(folder)
     if not is_finished(folder):
@@ -45,8 +44,8 @@ def regenerate(folder: Path) -> str:
     with tempfile.TemporaryDirectory(prefix="mid-") as tmp:
         train(cfg, Path(tmp), progress=False, stop_after=half)
         scratch = run_folder(Path(tmp), cfg)
-        ck = torch.load(scratch / "resume.pt", map_location="cpu", weights_only=False)
-        rerun = np.asarray(ck["returns"], dtype=np.float32)
+        ck = load_checkpoint(scratch / "resume.pt")
+        rerun = ck["returns"].numpy().astype(np.float32)
         with np.load(folder / "returns.npz") as z:
             committed = z["returns"][: rerun.shape[0]]
         if ck["episode"] != half or not np.array_equal(rerun, committed):

@@ -236,6 +236,35 @@ def run_lock(folder: Path):
         os.close(fd)
 
 
+def load_checkpoint(path: Path, device="cpu") -> dict:
+    """A ``resume.pt`` as data only: ``torch.load(weights_only=True)`` admits tensors and
+    plain values (dicts, lists, numbers, strings), never an object whose unpickling runs
+    code, so a results folder shared by a cluster or downloaded cannot run code on the
+    machine that resumes from it. A file that needs more (one written before checkpoints
+    held only data, or by someone else) is refused with its path and the reason."""
+    import pickle
+
+    import torch
+
+    try:
+        ck = torch.load(path, map_location=device, weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, AttributeError) as err:
+        lines = [t.strip() for t in str(err).splitlines() if t.strip()]
+        why = [t for t in lines if "GLOBAL" in t] or lines[-1:]  # what it would import
+        reason = why[0].split("error: ", 1)[-1].split(". Please use")[0][:300] if why else ""
+        reason = reason.rstrip(".") or type(err).__name__
+        raise ValueError(
+            f"{path}: not a data-only checkpoint of this version, so it is not loaded "
+            f"(loading it could run code); reason: {reason}. Delete it to restart the run "
+            "from its first episode, or resume it with the version that wrote it if you "
+            "trust its source"
+        ) from err
+    if not isinstance(ck, dict) or "agent" not in ck:
+        raise ValueError(f"{path}: not a resume checkpoint (no learner state); delete it to "
+                         "restart the run")  # fmt: skip
+    return ck
+
+
 @dataclass
 class RunState:
     """Everything of an unfinished run besides the learner and the env's RNG: what
@@ -264,10 +293,12 @@ class RunState:
         buf = io.BytesIO()
         torch.save(
             {
-                "provenance": self.provenance,
+                "provenance": json.loads(json.dumps(self.provenance)),  # plain str, not
+                # torch's TorchVersion (a str subclass weights_only=True would refuse)
                 "agent": agent.state_dict(),
                 "env_rng": env.rng.bit_generator.state,
-                "returns": np.asarray(self.returns, dtype=np.float64),
+                # a tensor, not an ndarray: resume.pt loads with weights_only=True
+                "returns": torch.from_numpy(np.asarray(self.returns, dtype=np.float64)),
                 "learn": self.learn,
                 "evals": self.evals,
                 "episode": self.episode,
@@ -285,7 +316,7 @@ class RunState:
         ``n_columns`` with NaN (those rounds have no per-team values)."""
         import torch
 
-        ck = torch.load(Path(folder) / "resume.pt", map_location=agent.device, weights_only=False)
+        ck = load_checkpoint(Path(folder) / "resume.pt", agent.device)
         agent.load_state_dict(ck["agent"])
         env.rng.bit_generator.state = ck["env_rng"]
         learn = [r + [float("nan")] * (n_columns - len(r)) for r in ck["learn"]]
@@ -295,7 +326,7 @@ class RunState:
             torch.backends.cpu.get_cpu_capability()
         )
         return cls(
-            returns=list(ck["returns"]),
+            returns=list(ck["returns"].numpy()),
             learn=learn,
             evals=ck["evals"],
             episode=ck["episode"],
