@@ -123,3 +123,69 @@ def test_runs_stated_at_a_commit_are_the_manifests_that_record_it():
     assert len(stated) >= 4, "the protocols' commit counts changed form: update this test"
     wrong = [(n, sha, sum(c.startswith(sha) for c in commits)) for n, sha in stated]
     assert not [w for w in wrong if int(w[0]) != w[2]], wrong
+
+
+def test_the_parl_skip_statement_counts_the_tests_that_need_parl():
+    """REPRODUCIBILITY.md's "Two of the N tests in tests/test_parl_crosscheck.py need
+    .parl-venv ...; the other M" against the test file: its test functions, and those that
+    call ``_need_parl`` (the skip where .parl-venv is absent)."""
+    import ast
+
+    tree = ast.parse((ROOT / "tests" / "test_parl_crosscheck.py").read_text())
+    tests = [f for f in tree.body if isinstance(f, ast.FunctionDef) and f.name.startswith("test_")]
+    need = [f for f in tests if any(isinstance(n, ast.Call) and getattr(n.func, "id", "") ==
+                                    "_need_parl" for n in ast.walk(f))]  # fmt: skip
+    text = " ".join(REPRO.split())
+    m = re.search(r"(\w+) of the (\d+) tests in `tests/test_parl_crosscheck.py` need `.parl-venv` "
+                  r"and are skipped.*?; the other (\d+) ", text)  # fmt: skip
+    assert m, "the PARL test-skip sentence changed: update this test with it"
+    skipped = WORDS.get(m[1].lower(), m[1])
+    assert (int(skipped), int(m[2]), int(m[3])) == (len(need), len(tests), len(tests) - len(need))
+
+
+def test_the_measured_rerun_cuts_at_the_first_learn_round_of_learn_npz():
+    """'A rerun measured': the first learn round's episode is the one learn.npz records, and
+    the bit-identical episodes before it are those of the committed and rerun returns."""
+    import numpy as np
+
+    from reproduce.run.runlog import load_learn
+
+    text = " ".join(REPRO.split())
+    m = re.search(r"In the ([\d,]+) episodes played before the first learn round \(episodes "
+                  r"0–([\d,]+): `learn.npz` has the round in episode ([\d,]+), at its last step"
+                  r".*? the returns differ by at most ([\d.e-]+) and (\d+)–(\d+) of them are "
+                  r"bit-identical", text)  # fmt: skip
+    assert m, "the measured rerun's learn-round sentence changed: update this test with it"
+    n, last, episode, most, lo, hi = (m[1], m[2], m[3], float(m[4]), int(m[5]), int(m[6]))
+    reruns = RESULTS / "reruns" / "avx2-emulated" / "runs"
+    same, diff = [], []
+    for folder in sorted(p.parent for p in reruns.glob("*/*/seed*/returns.npz")):
+        committed = RESULTS / "runs" / folder.relative_to(reruns)
+        first = {int(load_learn(f)["episode"][0]) for f in (folder, committed)}
+        assert first == {int(episode.replace(",", ""))}, (folder, first)
+        cfg = json.loads((committed / "config.json").read_text())
+        every, steps = cfg["maddpg"]["learn_every"], cfg["env"]["max_cycles"]
+        step = (cfg["maddpg"]["learn_start"] // every + 1) * every  # the first round, 1-based
+        assert step % steps == 0, "the first round is not at an episode's last step"
+        cut = step // steps  # episodes 0 .. cut - 1 are played before it
+        assert cut - 1 == int(last.replace(",", ""))
+        a, b = (np.load(f / "returns.npz")["returns"][:cut] for f in (committed, folder))
+        same.append(int((a == b).all(axis=1).sum()))
+        diff.append(float(np.abs(a - b).max()))
+    assert same and int(n.replace(",", "")) == cut == int(episode.replace(",", "")) + 1
+    assert (lo, hi) == (min(same), max(same)) and f"{max(diff):.1e}" == f"{most:.1e}"
+
+
+def test_the_committed_runs_cpu_type_is_the_one_the_docs_name():
+    """README and REPRODUCIBILITY.md: byte-identical on the committed runs' Intel Xeon; the
+    manifests of the protocols' runs record that CPU."""
+    manifests = [*(RESULTS / "runs").rglob("manifest.json")]
+    manifests += (RESULTS / "calibrated" / "runs").rglob("manifest.json")
+    cpus = {json.loads(m.read_text())["hardware"]["processor"] for m in manifests}
+    assert cpus and all(c.startswith("Intel(R) Xeon(R)") for c in cpus), cpus
+    assert "the committed runs' CPU type (an Intel Xeon, with MKL's default dispatch)" in " ".join(
+        README.split()
+    )
+    assert "byte-identical on the committed runs' Intel Xeon with MKL's default dispatch" in (
+        " ".join(REPRO.split())
+    )
