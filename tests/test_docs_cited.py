@@ -77,3 +77,26 @@ def _existed(commit: str, path: str) -> bool:
         return True  # no history to check against (an exported tree, a shallow clone)
     probe = subprocess.run(["git", "cat-file", "-e", f"{commit}:{path}"], cwd=ROOT)
     return probe.returncode == 0
+
+
+def test_every_path_the_docs_quote_is_in_the_repository():
+    """A path quoted in code marks (`dir/name.ext`) is in the repository, from the root or
+    the document's folder, or by its name where it has moved; ``out/`` is what the commands
+    write. The paper is cited by its DOI and journal page, not by a path outside the
+    repository."""
+    have = {p.name for p in ROOT.rglob("*") if p.is_file() and not SKIP & set(p.parts)}
+    missing = []
+    for doc in DOCS:
+        name = str(doc.relative_to(ROOT))
+        for path in re.findall(r"`([\w.-]+(?:/[\w.-]+)+\.[A-Za-z]\w*)`", doc.read_text()):
+            if path.startswith("out/") or path.split("/")[-1] in have:
+                continue
+            if (ROOT / path).exists() or (doc.parent / path).exists():
+                continue
+            if (name, path) in HISTORICAL and _existed(HISTORICAL[name, path], path):
+                continue
+            missing.append(f"{name} quotes {path}")
+    assert not missing, "\n".join(sorted(set(missing)))
+    paper = (ROOT / "results" / "paper" / "README.md").read_text()
+    assert "https://doi.org/10.3390/math10010164" in paper
+    assert "https://www.mdpi.com/2227-7390/10/1/164" in paper
