@@ -79,3 +79,36 @@ def test_a_checkpoint_of_the_older_format_is_refused_by_path(tmp_path):
     np.testing.assert_array_equal(
         torch.load(folder / "resume.pt", weights_only=False)["returns"], ck["returns"]
     )  # the file itself is intact: refused, not damaged
+
+
+def test_the_data_file_round_trips_every_rng_state_and_refuses_what_is_not_data(tmp_path):
+    import pickle
+    import random
+
+    from reproduce.run import datafile
+
+    rng = random.Random(3)
+    np.random.seed(5)  # noqa: NPY002 -- the legacy global RNG is what PARL's driver saves
+    state = {"random": rng.getstate(), "numpy": np.random.get_state(),  # noqa: NPY002
+             "pcg": np.random.default_rng(1).bit_generator.state, "count": np.int64(7),
+             "rows": np.arange(6, dtype=np.float32).reshape(2, 3), "nan": float("nan"),
+             "keys": {3: "an int key"}, "big": 2**100, "list": [1, 2.5, None, "a"]}  # fmt: skip
+    back = datafile.loads(datafile.dumps(state))
+    assert back["random"] == rng.getstate() and back["pcg"] == state["pcg"]
+    assert back["numpy"][0] == "MT19937"
+    np.testing.assert_array_equal(back["numpy"][1], state["numpy"][1])
+    assert type(back["count"]) is np.int64 and back["rows"].dtype == np.float32
+    assert (
+        back["keys"] == {3: "an int key"} and back["big"] == 2**100 and back["nan"] != back["nan"]
+    )
+    marker = tmp_path / "code-ran"
+    hostile = pickle.dumps(_RunsCode(marker))
+    with pytest.raises(ValueError, match="resume.npz: not a data-only checkpoint"):
+        datafile.loads(hostile, "resume.npz")
+    with pytest.raises(ValueError, match="not a data-only checkpoint"):
+        datafile.loads(datafile.dumps(state)[:200], "resume.npz")  # truncated
+    with pytest.raises(TypeError, match=r"checkpoint\.x: _RunsCode is not data"):
+        datafile.dumps({"x": _RunsCode(marker)})
+    with pytest.raises(TypeError, match="an array of Python objects"):
+        datafile.dumps({"x": np.array([object()], dtype=object)})
+    assert not marker.exists()

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -234,6 +235,16 @@ def test_an_interrupted_parl_run_resumes_bit_for_bit(tmp_path):
     assert settings.read_state(folder, settings.resolve(0, settings.parse_set(sets))) == (
         "unfinished"
     )
+    # an older driver's pickled resume.pkl is refused by name, never unpickled
+    hostile = tmp_path / "hostile"
+    shutil.copytree(crashed, hostile)
+    marker = tmp_path / "code-ran"
+    payload = b"cos\nsystem\n(S'touch " + str(marker).encode() + b"'\ntR."
+    (settings.run_folder(hostile, 0) / "resume.pkl").write_bytes(payload)
+    cmd = launcher.command(py, 0, hostile, sets)
+    out = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "resume.pkl: a pickled checkpoint" in out.stdout + out.stderr
+    assert not marker.exists()
     assert driver(crashed) == "trained"
     runs = [load_run(settings.run_folder(r, 0)) for r in (straight, crashed)]
     np.testing.assert_array_equal(runs[0].returns, runs[1].returns)

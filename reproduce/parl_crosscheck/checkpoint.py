@@ -1,9 +1,10 @@
-"""The PARL run's ``resume.pkl``: what an unfinished run needs to go on bit for bit.
+"""The PARL run's ``resume.npz``: what an unfinished run needs to go on bit for bit.
 
 The driver writes it every ``checkpoint_every`` episodes (``settings.checkpoint_every``), at
 an episode's end: the driver resets the env every episode, so there the env's state is
-its RNG alone. One pickle of numpy arrays and plain values, written atomically
-(``runlog.atomic_write_bytes``), holds
+its RNG alone. One data-only file of numpy arrays and plain values
+(``reproduce/run/datafile.py``: an npz loaded without pickle, so resuming a downloaded or
+shared folder cannot run code), written atomically (``runlog.atomic_write_bytes``), holds
 
 - per agent: the weights of ``alg.model`` and ``alg.target_model``, the state of
   ``alg.actor_optimizer`` and ``alg.critic_optimizer`` (Adam's moments and beta powers, keyed
@@ -26,7 +27,6 @@ resume instead of diverging.
 
 from __future__ import annotations
 
-import pickle
 import random
 from pathlib import Path
 
@@ -34,8 +34,9 @@ import numpy as np
 import paddle
 from paddle.base import core
 
+from ..run import datafile
 from ..run.runlog import atomic_write_bytes
-from .runfolder import RESUME
+from .runfolder import LEGACY_RESUME, RESUME
 
 FORMAT = 1
 _RPM = ("obs", "action", "reward", "next_obs", "terminal")
@@ -133,7 +134,7 @@ def load_agent(agent, state: dict, where: str) -> None:
 
 
 def save(folder: Path, cfg: dict, agents, env, draws: UniformDraws, run: dict) -> None:
-    """``resume.pkl`` at an episode's end; ``run``: the driver's counters (``episode``,
+    """``resume.npz`` at an episode's end; ``run``: the driver's counters (``episode``,
     ``returns`` so far, ``learn_rounds``, ``env_steps``, ``loads``, ``wall_s``,
     ``resumes``, ``provenance``)."""
     state = {
@@ -147,20 +148,23 @@ def save(folder: Path, cfg: dict, agents, env, draws: UniformDraws, run: dict) -
         "numpy": np.random.get_state(),  # noqa: NPY002 -- PARL's minibatch index
         "paddle": {"draws": draws.count, "next": peek()},
     }
-    atomic_write_bytes(Path(folder) / RESUME, pickle.dumps(state, protocol=4))
+    atomic_write_bytes(Path(folder) / RESUME, datafile.dumps(state))
 
 
 def load(folder: Path, cfg: dict) -> dict | None:
     """The folder's resume state, or ``None`` where it has none; ``ValueError`` if it is
     corrupted or of another config."""
-    path = Path(folder) / RESUME
+    path, legacy = Path(folder) / RESUME, Path(folder) / LEGACY_RESUME
+    if legacy.exists():  # never unpickled: a pickle can run code when it is loaded
+        raise ValueError(f"{legacy}: a pickled checkpoint of an older driver, which is not "
+                         f"loaded (unpickling it could run code); delete it to restart the "
+                         "run from scratch")  # fmt: skip
     if not path.exists():
         return None
     try:
-        state = pickle.loads(path.read_bytes())
-    except Exception as err:  # noqa: BLE001 -- any unpickling failure means the same
-        raise ValueError(f"corrupted resume file {path} ({err}); delete it to restart the "
-                         "run from scratch") from err  # fmt: skip
+        state = datafile.loads(path.read_bytes(), path)
+    except ValueError as err:
+        raise ValueError(f"{err}; delete it to restart the run from scratch") from err
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise ValueError(f"{path} is not a resume file of this driver; delete it to restart")
     if state["config_hash"] != cfg["config_hash"]:

@@ -20,7 +20,7 @@ agent's ``learn(agents)`` runs, in index order. Where our loop and PARL 2.2.1's
   ``paddle.seed`` (initial weights, every Gumbel draw) are seeded with the seed.
 
 Every ``checkpoint_every`` episodes (5,000) the run's whole state goes to
-``<run folder>/resume.pkl`` (``checkpoint.py``). A finished run folder is skipped; an
+``<run folder>/resume.npz`` (``checkpoint.py``). A finished run folder is skipped; an
 unfinished one (a crash, an ended session) resumes from its last checkpoint, bit for bit,
 or restarts from scratch where it has none; the manifest counts the ``resumes`` and sums
 the sittings' wall time. A folder of another config's run is refused.
@@ -104,7 +104,7 @@ def train(
 ) -> dict | None:
     """The run's returns ``[episodes, agents]``, agent names, learn rounds, env steps, wall
     time and resumes; ``None`` where ``stop_after`` ended it. With a ``folder`` it writes
-    ``resume.pkl`` every ``checkpoint_every`` episodes (``provenance``: the first
+    ``resume.npz`` every ``checkpoint_every`` episodes (``provenance``: the first
     sitting's, stored there); ``resume``: the state of ``checkpoint.load`` to go on from.
     ``stop_after`` ends the sitting after that many episodes of it as a crash would,
     writing nothing after the last checkpoint (tests use it)."""
@@ -178,7 +178,7 @@ def train(
 def run(
     seed: int, results: Path, overrides: dict | None = None, stop_after: int | None = None
 ) -> tuple[Path, str]:
-    """Train, resume (from ``resume.pkl``) or skip one run; returns its folder and
+    """Train, resume (from ``resume.npz``) or skip one run; returns its folder and
     ``trained``, ``skipped`` or (``stop_after``) ``stopped``."""
     cfg = settings.resolve(seed, overrides)
     folder = settings.run_folder(results, seed)

@@ -3,7 +3,7 @@
 Each run is one subprocess of ``.parl-venv/bin/python -m reproduce.parl_crosscheck.driver``
 with one thread (``OMP_NUM_THREADS=1`` and the like), at most ``jobs`` at a time, started
 in seed order; finished seeds are skipped (an unfinished one resumes from its
-``resume.pkl``, or restarts from scratch where it has none). ``control`` trains the
+``resume.npz``, or restarts from scratch where it has none). ``control`` trains the
 control in the main venv instead: our MADDPG in PARL's update order
 (``reproduce/run/crosscheck_control.py``).
 """

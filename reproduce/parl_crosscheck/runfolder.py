@@ -1,5 +1,5 @@
 """The PARL run's folder in our run format (``reproduce/run/runlog.py``): ``config.json``,
-``returns.npz``, ``manifest.json``, and while it trains ``resume.pkl`` (``checkpoint.py``),
+``returns.npz``, ``manifest.json``, and while it trains ``resume.npz`` (``checkpoint.py``),
 each written atomically with runlog's torch-free helpers. The manifest's provenance
 follows ``reproduce/run/train.py``'s (commit and dirty flag of the checkout without
 ``results/``, versions, hardware), without importing torch."""
@@ -17,7 +17,9 @@ import numpy as np
 from ..run.identity import CHECKOUT, code_identity, cpu_model
 from ..run.runlog import atomic_write_json, save_returns, teams_of
 
-RESUME = "resume.pkl"
+RESUME = "resume.npz"
+LEGACY_RESUME = "resume.pkl"
+"""The pickled checkpoint of drivers before ``resume.npz``: refused, never loaded."""
 """An unfinished run's state at its last checkpoint (``checkpoint.py``); removed when the
 run finishes."""
 
@@ -92,7 +94,7 @@ def finish(
     resumes: int = 0,
 ) -> None:
     """``returns.npz`` then ``manifest.json`` (written last: it marks the run finished),
-    then ``resume.pkl`` is removed. ``start_prov``: the provenance of the first sitting.
+    then ``resume.npz`` is removed. ``start_prov``: the provenance of the first sitting.
     ``wall_s`` sums the sittings, each up to its last checkpoint (work redone after a crash
     is not counted), as our torch manifests; ``resumes`` counts the sittings after the
     first. ``load_avg``: the machine's mean 1-minute load average while it trained (2 runs

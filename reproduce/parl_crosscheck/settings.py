@@ -4,7 +4,7 @@ Imports neither torch nor paddle, so the launcher (main venv) and the driver (``
 share it. The learner's keys carry the names of our ``maddpg`` config (``agents/config.py``)
 so one ``--set maddpg.learn_start=...`` means the same thing to both trainers.
 
-``checkpoint_every`` (the driver's cadence of ``resume.pkl``) is in the resolved settings,
+``checkpoint_every`` (the driver's cadence of ``resume.npz``) is in the resolved settings,
 their ``config.json`` and their hash only where it is not its default (5,000, as our torch
 runs): the runs started before it existed keep their config and hash.
 """
@@ -139,7 +139,7 @@ def run_folder(results: Path, seed: int) -> Path:
 
 def read_state(folder: Path, cfg: dict) -> str:
     """``finished``, ``unfinished`` (a config, no finished manifest: the driver resumes it
-    from its ``resume.pkl``, or restarts it from scratch where it has none), ``missing``;
+    from its ``resume.npz``, or restarts it from scratch where it has none), ``missing``;
     raises ``ValueError`` if the folder holds another config's run."""
     cfg_path, manifest = Path(folder) / "config.json", Path(folder) / "manifest.json"
     if not cfg_path.exists():
