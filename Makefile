@@ -24,7 +24,7 @@ PARL_VENV ?= .parl-venv
 PARL_PY := $(PARL_VENV)/bin/python
 PARL_STAMP := $(PARL_VENV)/.installed
 
-.PHONY: setup parl-venv run quick reproduce figures verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops docker-check clean
+.PHONY: setup parl-venv run quick reproduce figures check-results verify-results demo test lint format bench bench-env bench-agents bench-loop bench-ops docker-check clean
 
 $(STAMP): pyproject.toml constraints.txt constraints-cuda.txt
 	@$(PYTHON_BIN) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null || { \
@@ -100,8 +100,12 @@ figures: $(STAMP)
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
 
+## every run folder read once: every damaged or inconsistent file listed in one pass
+check-results: $(STAMP)
+	$(VENV)/bin/reproduce check --results $(RESULTS)
+
 ## regenerate from the committed run logs and fail if any table or the verdicts changed
-verify-results: figures
+verify-results: check-results figures
 	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md \
 		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness \
 		$(RESULTS)/stability $(RESULTS)/parl_crosscheck/table.md \

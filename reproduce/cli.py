@@ -6,6 +6,7 @@
     reproduce figures | tables | compare   # from existing run data, no training
     reproduce render                       # Figures 4, 7, 8 from saved policies
     reproduce status | eval | demo
+    reproduce check                        # every run folder read once, every problem listed
     reproduce calibrate screen|train|status|table|protocol|protocol-status|report
                                                     # the scene calibration
     reproduce benchmark train|status|report         # MPE's simple_tag, simple_world_comm
@@ -247,6 +248,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", type=Path, default=Path("results"),
                    help="the committed results folder")  # fmt: skip
     p.add_argument("--out", type=Path, default=None, help="also write the markdown here")
+    p = sub.add_parser("check", help="read every run folder under --results once and list "
+                       "every problem in one pass (exit 0 none, 1 problems)")  # fmt: skip
+    p.add_argument("--results", type=Path, default=Path("results"), help="results folder")
     p = sub.add_parser("config", help="every config field, its default and its reading (D-ID)")
     p.add_argument("--describe", action="store_true", help="print the fields (the default)")
     p.add_argument("--experiment", choices=SCENES, default=None,
@@ -323,6 +327,12 @@ def _dispatch(args) -> int:
         for path in draw_all(args.results):
             print(path)
         return 0
+    if args.command == "check":
+        from .run.check import check
+
+        code, lines = check(args.results)
+        print("\n".join(lines))
+        return code
     if args.command == "config":
         from .run.describe import describe_env_run, describe_run
 
