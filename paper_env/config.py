@@ -219,6 +219,22 @@ class SceneConfig(_FromDict):
                     f"red_box ({self.red_box}, {box} in the arena's units) must be smaller "
                     f"than half_extent ({self.half_extent}) so detectors can spawn outside it"
                 )
+        # landmarks are placed U(-range, range)^2 per reset: behind walls their centres must
+        # lie inside them (agents spawn in [-half_extent, half_extent]^2, the red box inside)
+        limit = self.half_extent / self.layout_scale  # landmark_range's units (D26)
+        if self.arena == "walls" and self.landmark_range > limit:
+            units = (
+                ""
+                if self.arena_scaling == "walls_only"
+                else f", {self.landmark_range * self.layout_scale} in the arena's units under "
+                f"arena_scaling={self.arena_scaling!r}"
+            )
+            raise ValueError(
+                f"landmark_range ({self.landmark_range}{units}) must lie in (0, {limit}] "
+                f"with arena='walls' and half_extent {self.half_extent}: obstacles and hidden "
+                "areas are placed U(-landmark_range, landmark_range)^2 and would start outside "
+                "the walls (arena='open' has no walls)"
+            )
         m = self.mutation
         if m.mode == "cumulative" and m.max_radius < self.interferer_radius:
             raise ValueError(

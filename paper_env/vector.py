@@ -6,6 +6,7 @@ All worlds run in lockstep (MPE episodes have a fixed length and never terminate
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import numpy as np
@@ -13,6 +14,8 @@ import numpy as np
 from .config import make_config
 from .core import WorldState, action_force, contact_forces, integrate
 from .scenarios import build_scenario
+
+SEED_OBJECTS = (np.random.SeedSequence, np.random.BitGenerator, np.random.Generator)
 
 
 class VectorEnv:
@@ -22,7 +25,9 @@ class VectorEnv:
         scenario: ``prediction``, ``tracking``, ``simple_tag`` or ``simple_world_comm``.
         n_worlds: number of worlds ``W`` stepped by one call.
         config: a config object of that scenario, or a dict of overrides of its defaults.
-        seed: seeds the env's ``numpy.random.Generator`` (all resets and mutation draws).
+        seed: seeds the env's ``numpy.random.Generator`` (all resets and mutation draws):
+            ``None``, an integer >= 0 (numpy integers too), a sequence of them or a numpy
+            ``SeedSequence``, ``BitGenerator`` or ``Generator``.
     """
 
     def __init__(
@@ -32,7 +37,7 @@ class VectorEnv:
         config: Any = None,
         seed: int | None = None,
     ) -> None:
-        if not isinstance(n_worlds, int) or isinstance(n_worlds, bool) or n_worlds < 1:
+        if not _is_int(n_worlds) or n_worlds < 1:
             raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
         if config is None or isinstance(config, dict):
             config = make_config(scenario, config)
@@ -42,19 +47,19 @@ class VectorEnv:
             )
         self.config = config
         self.scene = build_scenario(config)
-        self.n_worlds = n_worlds
+        self.n_worlds = int(n_worlds)  # numpy integers are accepted as other counts are
         self.agent_names = list(self.scene.agent_names)
         self.n_agents = len(self.agent_names)
         self.obs_dims = list(self.scene.obs_dims)
         self.action_dims = list(self.scene.action_dims)
         self.continuous = bool(config.continuous_actions)
         self.max_cycles = self.scene.max_cycles
-        self.rng = np.random.default_rng(seed)
+        self.rng = _generator(seed)
         self.state: WorldState | None = None
 
     # ------------------------------------------------------------------------------
     def seed(self, seed: int | None) -> None:
-        self.rng = np.random.default_rng(seed)
+        self.rng = _generator(seed)
 
     def reset(self, seed: int | None = None) -> list[np.ndarray]:
         """New episodes in every world; returns one ``[W, obs_dim_i]`` float32 array per agent."""
@@ -64,7 +69,15 @@ class VectorEnv:
         return self.scene.observe(self.state)
 
     def set_state(self, state: WorldState) -> list[np.ndarray]:
-        """Inject a state (tests, parity with mpe2); returns the observations."""
+        """Inject a state (tests, parity with mpe2); returns the observations.
+
+        The env keeps ``state`` itself (not a copy): ``step`` advances it in place.
+
+        Raises:
+            ValueError on a field of the wrong type, shape or dtype, non-finite values,
+            radii or accelerations <= 0, or ``t`` outside ``[0, max_cycles]``; the env's
+            state is unchanged then.
+        """
         self._check_state(state)
         self.state = state
         return self.scene.observe(state)
@@ -81,10 +94,18 @@ class VectorEnv:
             (dict of arrays with a leading ``W`` axis).
         Raises:
             ValueError on actions of the wrong shape, dtype or range, or NaN/inf; the state
-            is unchanged then.
+            is unchanged then. RuntimeError before ``reset`` and after the episode ended
+            (``t == max_cycles``, ``truncated`` came back true) until ``reset``, as the
+            ``ParallelEnv`` refuses a step with no live agents.
         """
         if self.state is None:
             raise RuntimeError("call reset() before step()")
+        if self.state.t >= self.max_cycles:
+            raise RuntimeError(
+                f"step() called after the episode ended: t = {self.state.t} of max_cycles = "
+                f"{self.max_cycles} (truncated came back true); call reset() to start new "
+                "episodes"
+            )
         per_agent = self._validate(actions)
         state = self.state
         scene = self.scene
@@ -166,6 +187,8 @@ class VectorEnv:
         return out
 
     def _check_state(self, state: WorldState) -> None:
+        if not isinstance(state, WorldState):
+            raise ValueError(f"state must be a paper_env.WorldState, got {type(state).__name__}")
         e = self.scene.n_entities
         expected = {
             "pos": (self.n_worlds, e, 2),
@@ -176,6 +199,55 @@ class VectorEnv:
             "mutated": (self.n_worlds, self.n_agents),
         }
         for name, shape in expected.items():
-            got = getattr(state, name).shape
-            if got != shape:
-                raise ValueError(f"state.{name} must have shape {shape}, got {got}")
+            arr = getattr(state, name)
+            if not isinstance(arr, np.ndarray):
+                raise ValueError(
+                    f"state.{name} must be a numpy array of shape {shape}, got {type(arr).__name__}"
+                )
+            if arr.shape != shape:
+                raise ValueError(f"state.{name} must have shape {shape}, got {arr.shape}")
+            if name == "mutated":
+                if arr.dtype != bool:
+                    raise ValueError(f"state.mutated must have dtype bool, got {arr.dtype}")
+            elif arr.dtype.kind != "f":
+                raise ValueError(f"state.{name} must be floating point, got dtype {arr.dtype}")
+            if not arr.flags.writeable:
+                raise ValueError(f"state.{name} must be writeable (step() updates it in place)")
+        for name in ("pos", "vel", "radius", "accel", "comm"):
+            arr = getattr(state, name)
+            if not np.isfinite(arr).all():
+                bad = np.argwhere(~np.isfinite(arr))[0].tolist()
+                raise ValueError(
+                    f"state.{name} must be finite (no NaN or inf), got {arr[tuple(bad)]} "
+                    f"at index {bad}"
+                )
+        for name in ("radius", "accel"):
+            arr = getattr(state, name)
+            if arr.size and not (arr > 0).all():
+                raise ValueError(f"state.{name} must be > 0, got minimum {arr.min()}")
+        t = state.t
+        if not _is_int(t) or not 0 <= t <= self.max_cycles:
+            raise ValueError(
+                f"state.t must be an integer in [0, max_cycles] = [0, {self.max_cycles}], got {t!r}"
+            )
+
+
+def _is_int(value: Any) -> bool:
+    """An integer count: Python or numpy integers, not ``bool``."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+def _generator(seed: Any) -> np.random.Generator:
+    """The env's RNG from ``seed`` (what ``numpy.random.default_rng`` takes, less ``bool`` and
+    floats, which it would take as 0/1 or refuse without naming the seed)."""
+    ok = seed is None or isinstance(seed, SEED_OBJECTS)
+    if not ok and _is_int(seed):
+        ok = seed >= 0
+    elif not ok and isinstance(seed, list | tuple | np.ndarray) and len(seed):
+        ok = all(_is_int(s) and s >= 0 for s in seed)
+    if not ok:
+        raise ValueError(
+            "seed must be None, an integer >= 0, a non-empty sequence of them or a numpy "
+            f"SeedSequence, BitGenerator or Generator, got {seed!r}"
+        )
+    return np.random.default_rng(seed)

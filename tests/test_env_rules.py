@@ -77,7 +77,8 @@ def test_in_area_flags_and_disc_overlap():
 
 @pytest.mark.parametrize("who", [0, 4])  # a detector and an interferer
 def test_obstacles_are_effectively_impassable(who):
-    env, st = _scene(arena="open", red_box=None, accel=4.5)
+    # 120 steps: one episode longer than the default 25 (a step after the end is refused)
+    env, st = _scene(arena="open", red_box=None, accel=4.5, max_cycles=120)
     st.pos[0, who] = (-0.6, 0.0)
     st.pos[0, A_PRED] = (0.0, 0.0)
     env.set_state(st)
@@ -96,7 +97,7 @@ def test_obstacles_are_effectively_impassable(who):
 
 
 def test_walls_clamp_position_and_outward_velocity():
-    env, st = _scene()
+    env, st = _scene(max_cycles=30)
     st.pos[0, 0] = (0.9, -0.7)
     env.set_state(st)
     push = np.zeros((1, A_PRED, 5))

@@ -44,7 +44,7 @@ def test_layout_scaling_moves_box_and_landmarks_but_not_agent_sizes():
     assert np.abs(pos[4:8]).max() <= 0.25 and (np.abs(pos[:4]).max(-1) > 0.25).all()
     assert np.abs(pos[8:]).max() <= 0.45 and np.abs(pos[:8]).max() <= 0.5
     # walls_only keeps the box and landmarks absolute (the reading of the hint runs)
-    plain = VectorEnv("prediction", config={"half_extent": 0.6}).scene.config
+    plain = VectorEnv("prediction", config={"half_extent": 0.95}).scene.config
     assert (plain.red_box, plain.landmark_range) == (0.5, 0.9)
 
 
