@@ -14,7 +14,11 @@ def _sources():
 
 
 def test_every_cited_markdown_file_exists():
-    have = {p.name for p in ROOT.rglob("*.md") if not SKIP & set(p.parts)}
+    """Every .md file the sources name is in the repository, but for the ones the pipeline
+    writes into a results folder of its own (``make run``'s compare_rerun.md)."""
+    from reproduce.commands import RERUN_FILE
+
+    have = {p.name for p in ROOT.rglob("*.md") if not SKIP & set(p.parts)} | {RERUN_FILE}
     missing = []
     for p in _sources():
         for name in re.findall(r"[\w./-]*?([\w-]+\.md)\b", p.read_text(encoding="utf-8")):
