@@ -236,6 +236,22 @@ def run_lock(folder: Path):
         os.close(fd)
 
 
+class RunFolderGone(RuntimeError):
+    """The run's folder (its ``config.json``) went away while the run trained."""
+
+
+def require_folder(folder: Path) -> None:
+    """Before a run writes: its folder still holds its ``config.json``. A folder deleted
+    while its run trains is not silently recreated without its config (the atomic writer
+    makes missing parents); the run stops, and nothing more of it is written."""
+    if not (Path(folder) / "config.json").exists():
+        raise RunFolderGone(
+            f"{folder}: the run folder (its config.json) was deleted or moved while the run "
+            "trained; nothing more of this run is written. Run the command again to train "
+            "it from its first episode"
+        )
+
+
 def load_checkpoint(path: Path, device="cpu") -> dict:
     """A ``resume.pt`` as data only: ``torch.load(weights_only=True)`` admits tensors and
     plain values (dicts, lists, numbers, strings), never an object whose unpickling runs
@@ -289,6 +305,8 @@ class RunState:
         import io
 
         import torch
+
+        require_folder(folder)
 
         buf = io.BytesIO()
         torch.save(

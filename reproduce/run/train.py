@@ -37,6 +37,7 @@ from .runlog import (
     atomic_write_json,
     is_finished,
     read_json,
+    require_folder,
     run_lock,
     save_returns,
     teams_of,
@@ -244,6 +245,7 @@ def _evaluate(agent: MultiAgent, cfg: ExperimentConfig, scenes: int) -> dict:
 
 def _save_policy(agent: MultiAgent, path: Path) -> None:
     """The actors only (small): enough to render and evaluate a policy."""
+    require_folder(Path(path).parent)
     weights = {k: v.cpu() for k, v in agent.algorithm.model.state_dict().items() if "actor" in k}
     buf = io.BytesIO()
     torch.save(weights, buf)
@@ -275,6 +277,7 @@ LEARN_COLUMNS = ["episode"] + _STATS + [f"{s}_{team}" for team in TEAMS for s in
 
 
 def _finish(folder, cfg, agent, env, state: RunState, final: dict) -> None:
+    require_folder(folder)
     save_returns(folder, np.asarray(state.returns, dtype=np.float32), env.agent_names,
                  teams_of(env.agent_names))  # fmt: skip
     rows = np.asarray(state.learn, dtype=np.float64).reshape(-1, len(LEARN_COLUMNS))

@@ -1,0 +1,150 @@
+"""Faults a long protocol meets, injected (not by hand): SIGKILL in the middle of a
+checkpoint write and of a run folder's final writes, a full disk (ENOSPC) inside the
+atomic writer, and a run folder deleted while its run trains. For each: what the user
+sees, what survives (never a finished run, at most the unfinished part of one run since
+its last checkpoint), and that running the command again ends byte-identical to a run
+that met no fault."""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from reproduce.cli import main
+from reproduce.run import runlog
+from reproduce.run.check import check_folder
+from reproduce.run.config import ExperimentConfig, quick
+from reproduce.run.train import run_folder, train
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULT_FILES = ("returns.npz", "learn.npz", "eval.json", "policy_final.pt", "policy_mid.pt")
+ARGS = ["train", "--experiment", "tracking", "--method", "maddpg", "--seed", "0", "--quick",
+        "--no-tensorboard"]  # fmt: skip
+"""A --quick run: 48 episodes, checkpoints after episodes 16 and 32."""
+
+KILLER = textwrap.dedent("""
+    import os, signal, sys
+    target, nth = sys.argv[1], int(sys.argv[2])
+    real, seen = os.replace, [0]
+    def replace(src, dst, *a, **k):  # the atomic writer's last step: temp file -> name
+        if os.path.basename(dst) == target:
+            seen[0] += 1
+            if seen[0] == nth:  # the temp file is written in full, the rename not done
+                os.kill(os.getpid(), signal.SIGKILL)
+        return real(src, dst, *a, **k)
+    os.replace = replace
+    from reproduce.cli import main
+    sys.exit(main(sys.argv[3:]))
+""")
+
+
+def _cfg() -> ExperimentConfig:
+    return quick(ExperimentConfig(experiment="tracking", method="maddpg", seed=0))
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory) -> Path:
+    """The same run, with no fault."""
+    return train(_cfg(), tmp_path_factory.mktemp("clean"), progress=False)
+
+
+def _same(a: Path, b: Path) -> None:
+    for name in RESULT_FILES:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def _killed_at(results: Path, target: str, nth: int) -> Path:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    res = subprocess.run([sys.executable, "-c", KILLER, target, str(nth), *ARGS,
+                          "--results", str(results)], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == -signal.SIGKILL, res.stdout + res.stderr
+    return run_folder(results, _cfg())
+
+
+@pytest.mark.parametrize(
+    ("target", "nth", "left"),
+    [
+        ("resume.pt", 1, None),  # the first checkpoint: nothing to resume, starts again
+        ("resume.pt", 2, 16),  # the second: resumes from the first, at episode 16
+        ("returns.npz", 1, 32),  # the final writes: resumes from the last checkpoint
+        ("manifest.json", 1, 32),  # the very last write: all but the manifest written
+    ],
+)
+def test_sigkill_during_an_atomic_write_loses_only_the_unfinished_part(
+    tmp_path, clean, target, nth, left
+):
+    folder = _killed_at(tmp_path, target, nth)
+    assert not (folder / "manifest.json").exists()  # never a half-finished "finished" run
+    stray = sorted(p.name for p in folder.glob(f".{target}.*.tmp"))
+    assert len(stray) == 1  # the killed write's temp file; the file it would replace is intact
+    if left is None:
+        assert not (folder / "resume.pt").exists()
+    else:
+        assert runlog.load_checkpoint(folder / "resume.pt")["episode"] == left
+    assert main([*ARGS, "--results", str(tmp_path)]) == 0  # the same command again
+    _same(clean, folder)
+    assert check_folder(folder) == []
+
+
+def test_a_full_disk_inside_the_atomic_writer_keeps_the_old_file_and_leaves_no_temp(
+    tmp_path, monkeypatch, clean, capsys
+):
+    target = tmp_path / "x.json"
+    runlog.atomic_write_json(target, {"old": True})
+    real_mkstemp, real_fsync, last = tempfile.mkstemp, os.fsync, {}
+
+    def mkstemp(*a, **k):
+        last["prefix"] = k.get("prefix", "")
+        return real_mkstemp(*a, **k)
+
+    def fsync(fd):
+        if last.get("prefix", "").startswith((".x.json.", ".resume.pt.")):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_fsync(fd)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(os, "fsync", fsync)
+    with pytest.raises(OSError, match="No space left on device"):
+        runlog.atomic_write_json(target, {"new": True})
+    assert runlog.read_json(target) == {"old": True}
+    assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
+    # a run whose checkpoint meets the full disk: the CLI names it, the run can go on later
+    assert main([*ARGS, "--results", str(tmp_path / "r")]) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    folder = run_folder(tmp_path / "r", _cfg())
+    assert not (folder / "resume.pt").exists() and not list(folder.glob(".*.tmp"))
+    monkeypatch.undo()  # space freed
+    assert main([*ARGS, "--results", str(tmp_path / "r")]) == 0
+    _same(clean, folder)
+
+
+def test_a_run_folder_deleted_while_its_run_trains_is_not_recreated_without_its_config(
+    tmp_path, monkeypatch, clean, capsys
+):
+    import shutil
+
+    real = runlog.RunState.checkpoint
+    folder = run_folder(tmp_path, _cfg())
+
+    def checkpoint(self, where, agent, env):
+        if self.episode == 32:
+            shutil.rmtree(where)  # someone removes the folder between two checkpoints
+        return real(self, where, agent, env)
+
+    monkeypatch.setattr(runlog.RunState, "checkpoint", checkpoint)
+    assert main([*ARGS, "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "was deleted or moved while the run trained" in err and str(folder) in err
+    assert not folder.exists()  # nothing written into a folder without its config
+    monkeypatch.undo()
+    assert main([*ARGS, "--results", str(tmp_path)]) == 0  # trains it again from episode 0
+    _same(clean, folder)
