@@ -19,14 +19,12 @@ RUN if ! command -v make >/dev/null; then \
 
 WORKDIR /app
 COPY . /app
-RUN make setup PYTHON_BIN=python3 \
-    && cp -r /app/results/paper /opt/paper-numbers
+RUN make setup PYTHON_BIN=python3
 
 ARG COMMIT=unknown
 ARG DIRTY=unknown
-# the paper's numbers live outside /app/results, where a mounted folder cannot hide them
+# the paper's numbers are package data (/app/reproduce/paper_data), out of reach of a mount
 ENV PATH="/app/.venv/bin:${PATH}" \
-    REPRODUCE_PAPER_DIR=/opt/paper-numbers \
     REPRODUCE_COMMIT=${COMMIT} \
     REPRODUCE_DIRTY=${DIRTY}
 

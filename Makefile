@@ -97,8 +97,8 @@ figures: $(STAMP)
 	for d in $(RESULTS)/reruns/*/; do [ -d "$$d/runs" ] || continue; \
 		$(VENV)/bin/reproduce compare-rerun "$${d%/}" --results $(RESULTS) \
 			--out "$${d}compare.md" >/dev/null; [ $$? -le 1 ] || exit 1; done
-	$(VENV)/bin/reproduce compare --results $(RESULTS)
 	$(VENV)/bin/reproduce render --results $(RESULTS)
+	$(VENV)/bin/reproduce compare --results $(RESULTS)
 
 ## every run folder read once: every damaged or inconsistent file listed in one pass
 check-results: $(STAMP)
@@ -106,7 +106,7 @@ check-results: $(STAMP)
 
 ## regenerate from the committed run logs and fail if any table or the verdicts changed
 verify-results: check-results figures
-	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md \
+	git diff --exit-code --stat -- $(RESULTS)/tables $(RESULTS)/README.md $(RESULTS)/paper \
 		$(RESULTS)/calibration $(RESULTS)/calibrated $(RESULTS)/benchmark $(RESULTS)/robustness \
 		$(RESULTS)/stability $(RESULTS)/parl_crosscheck/table.md \
 		$(RESULTS)/parl_crosscheck/table.csv $(RESULTS)/parl_crosscheck/wall_times.csv \

@@ -19,7 +19,7 @@
     reproduce config --describe            # every config field, default and D-ID
     reproduce regenerate-mid               # seed 0's mid-training actors again (Fig. 4b)
     reproduce env-curves                   # the curves of the --env runs (env_runs/*/*.png)
-    reproduce-all [--quick]                # all, then figures, tables and compare
+    reproduce-all [--quick]                # all, then figures, tables, render and compare
 
 ``--quick`` shrinks episodes, seeds and scenes for a minutes-long check of the pipeline.
 """
@@ -426,7 +426,7 @@ def _dispatch(args) -> int:
 
 
 def main_all(argv: list[str] | None = None) -> int:
-    """``reproduce-all``: the protocol, then figures, tables, compare and render."""
+    """``reproduce-all``: the protocol, then figures, tables, render and compare."""
     parser = argparse.ArgumentParser(prog="reproduce-all", description=main_all.__doc__)
     parser.add_argument("--quick", action="store_true", help="minutes-long shrunken protocol")
     parser.add_argument("--jobs", type=_positive, default=1, help="runs in parallel (processes)")
@@ -457,7 +457,7 @@ def main_all(argv: list[str] | None = None) -> int:
     extra += ["--device", args.device] if args.device else []
     extra += ["--no-tensorboard"] if args.no_tensorboard else []
     extra += ["--launcher", args.launcher] + (["--address", args.address] if args.address else [])
-    after = ("figures", "tables", "compare", "render")
+    after = ("figures", "tables", "render", "compare")  # the README links what render drew
     commands = [["all", "--jobs", str(args.jobs), *base, *seeds, *extra]]
     commands += [[name, "--results", str(args.results)] for name in after]
     for cmd in commands:

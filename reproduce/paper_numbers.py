@@ -1,5 +1,7 @@
-"""The paper's own numbers, read from ``results/paper/*.csv`` (their one source of truth,
-each row quoting the table row or sentence it was transcribed from)."""
+"""The paper's own numbers, read from ``reproduce/paper_data/*.csv`` (their one source of
+truth, each row quoting the table row or sentence it was transcribed from; package data,
+so an installed package has them too). The reports copy them beside themselves, into
+``<results>/paper/`` (``results/paper/`` of the checkout is that copy)."""
 
 from __future__ import annotations
 
@@ -9,11 +11,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 PAPER_DIR = Path(
-    os.environ.get("REPRODUCE_PAPER_DIR")
-    or Path(__file__).resolve().parents[1] / "results" / "paper"
+    os.environ.get("REPRODUCE_PAPER_DIR") or Path(__file__).resolve().parent / "paper_data"
 )
-"""``results/paper/`` of this checkout, or ``$REPRODUCE_PAPER_DIR`` (the Docker image keeps a
-copy outside ``/app/results``, so a host folder mounted there cannot hide it)."""
+"""``reproduce/paper_data/`` of this package, or ``$REPRODUCE_PAPER_DIR`` (another set of
+numbers of the same format, e.g. for a test)."""
 VALUE_COLUMN = {"table4": "stable_reward", "table5": "stable_training_time"}
 
 

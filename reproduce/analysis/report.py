@@ -171,20 +171,22 @@ def write_results_readme(
     return path
 
 
-CHECKOUT = Path(__file__).resolve().parents[2]
-
-
 def _readable_paper_dir(results_dir: Path, paper_dir: Path) -> Path:
-    """Where the README links the paper's numbers. Where they live outside this checkout
-    (the Docker image keeps them in ``$REPRODUCE_PAPER_DIR``, out of reach of a mounted
-    results folder), a copy goes into ``<results_dir>/paper/``, so that the link works
-    wherever the folder is read, the host that mounted it included."""
-    paper_dir = Path(paper_dir).resolve()
-    if paper_dir.is_relative_to(CHECKOUT):
-        return paper_dir
-    local = Path(results_dir) / "paper"
+    """Where the README links the paper's numbers: a copy of them in ``paper/`` beside the
+    results (``<results_dir>/paper/``, or its parent's where one is there already, as
+    ``results/paper/`` for ``results/calibrated/``), refreshed from ``paper_dir`` (the
+    package's), so that the link works wherever the folder is read, a host that mounted
+    it included."""
+    results_dir, paper_dir = Path(results_dir), Path(paper_dir)
+    here = results_dir / "paper"
+    above = results_dir.parent / "paper"
+    local = above if not here.exists() and (above / "README.md").exists() else here
+    if local.resolve() == paper_dir.resolve():
+        return local
     for src in sorted(paper_dir.glob("*")):
-        if src.is_file():
+        if src.is_file() and (
+            not (local / src.name).exists() or (local / src.name).read_bytes() != src.read_bytes()
+        ):
             atomic_write_bytes(local / src.name, src.read_bytes())
     return local
 
