@@ -25,10 +25,11 @@ import numpy as np
 import torch
 
 from agents.acting import PaddedActors
-from agents.algorithm import MADDPG, MPTNCE, LearnStats
 from agents.config import MADDPGConfig, MPTNCEConfig
 from agents.layout import AgentLayout
+from agents.maddpg import MADDPG, LearnStats
 from agents.model import MAModel
+from agents.mptnce import MPTNCE
 from agents.replay import JointReplay
 
 CHECKPOINT_FORMAT = 1

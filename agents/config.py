@@ -129,7 +129,7 @@ class MADDPGConfig(_FromDict):
     in one batched pass. 'sequential' is PARL's loop: agents update in index order and
     agent k's target actions use the already soft-updated target actors of agents j < k.
     The two differ only in those target actions (one soft update, τ = 0.01 of one Adam
-    step), which is why the batched order is the default; see agents/algorithm.py."""
+    step), which is why the batched order is the default; see agents/maddpg.py."""
     independent_indices: StrictBool = True
     """True (PARL, default): every agent draws its own minibatch index each round. False (a
     deviation, faster): one index shared by all agents, target actions once per round and

@@ -20,16 +20,9 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from agents.maddpg import Trainable, row_leaves, rows_of
 from agents.model import mlp_forward, mlp_head, soft_update
 from agents.optim import StackedAdam
-
-
-def _leaves(params: list[Tensor], rows: slice) -> list[Tensor]:
-    return [p.detach()[rows].requires_grad_() for p in params]
-
-
-def _rows_of(params: list[Tensor], rows: slice) -> list[Tensor]:
-    return [p[rows] for p in params]
 
 
 def _own_size(act: Tensor, part) -> Tensor:
@@ -61,7 +54,7 @@ class OwnCritic:
             values = []
             for part in plan.parts:
                 target = self.algorithm.target_model.own_critics[part.g]
-                ps = _rows_of(target.params(), part.local)
+                ps = rows_of(target.params(), part.local)
                 x = torch.cat([part.own(b.next_obs), _own_size(a_own, part)], dim=-1)
                 values.append(mlp_forward(ps, x).squeeze(-1))
             ctx.cache["own_next"] = torch.cat(values)
@@ -69,15 +62,13 @@ class OwnCritic:
 
     def losses(self, ctx) -> list:
         """Each learner group's TD loss ``[M]`` with its ``Trainable``."""
-        from agents.algorithm import Trainable
-
         b, plan = ctx.batch, ctx.plan
         gamma = self.algorithm.config.gamma
         y_own = b.rew + gamma * (1.0 - b.done) * self.target_value(ctx)
         act_own = plan.own_act(b.act)
         out = []
         for part in plan.parts:
-            leaves = _leaves(self.algorithm.model.own_critics[part.g].params(), part.local)
+            leaves = row_leaves(self.algorithm.model.own_critics[part.g].params(), part.local)
             x = torch.cat([part.own(b.obs), _own_size(act_own, part)], dim=-1)
             q_own = mlp_forward(leaves, x)
             loss = (q_own.squeeze(-1) - y_own[part.k]).square().mean(dim=1)
@@ -98,7 +89,7 @@ def masked_own_value(algorithm, ctx) -> Tensor:
     if "own_next" not in ctx.cache:
         plan, b = ctx.plan, ctx.batch
         a_own = plan.own_act(ctx.a_next)
-        tp = _rows_of(algorithm.target_model.critic.params(), ctx.rows)
+        tp = rows_of(algorithm.target_model.critic.params(), ctx.rows)
         pre = torch.baddbmm(tp[1].unsqueeze(1), a_own, plan.own_act_weight(tp[0]))
         obs_terms = [torch.bmm(p.own(b.next_obs), p.own_obs_weight(tp[0])) for p in plan.parts]
         ctx.cache["own_next"] = mlp_head(tp, pre + torch.cat(obs_terms)).squeeze(-1)

@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from agents import AgentLayout, MADDPGConfig, MAModel, StackedAdam, clip_grads_, soft_update
-from agents.algorithm import MADDPG
 from agents.batch import gumbel_softmax, softmax
+from agents.maddpg import MADDPG
 from tests.reference.maddpg_per_agent import Actor, Critic, random_batch
 
 

@@ -139,7 +139,7 @@ def test_reduced_agents_with_one_seed_act_and_learn_identically() -> None:
 
 def test_mptnce_is_two_overrides():
     # the paper's change is Eq. 7 and Eq. 9; everything else is MADDPG's machinery
-    from agents.algorithm import MPTNCE
+    from agents.mptnce import MPTNCE
 
     own = {k for k, v in vars(MPTNCE).items() if callable(v) and not k.startswith("__")}
     assert own == {"critic_target", "actor_objective"}

@@ -1,4 +1,5 @@
-"""Update math on tensors only (PARL's ``Algorithm``): MADDPG, and MPT-NCE as a subclass.
+"""Update math on tensors only (PARL's ``Algorithm``): MADDPG, and what every learner
+shares (``LearnContext``, ``LearnStats``, ``Trainable``, the autograd row views).
 
 The algorithm never sees an environment or a replay memory: it receives the ``Batch``
 of minibatches and the Gumbel ``Noise`` of one learn round (``agents/batch.py``) and
@@ -37,11 +38,11 @@ agent's minibatch (N² minibatch passes, computed in one batched call per group)
 target actions are then computed once per round and the N critics' first layers read
 one joint input, computed as a single product (docs/performance.md, items 3 and 5).
 
-MPT-NCE (Section 3.2) differs from MADDPG in exactly two places, overridden in
-``MPTNCE``: the critic target (Eq. 7, performance discrimination) and the actor
-objective (Eq. 9, random mutation). Its own-state critic (D10 'local') adds one
-auxiliary TD loss with its target copy and optimizer; D11 'lookahead' adds one set of
-Gumbel uniforms. Nothing else is overridden.
+MPT-NCE (Section 3.2, ``agents/mptnce.py``) subclasses ``MADDPG`` and overrides exactly
+two of its methods, ``critic_target`` (Eq. 7) and ``actor_objective`` (Eq. 9); what it adds
+besides plugs in without overriding the machinery: ``auxiliary`` networks trained in the
+same pass (its D10 'local' own-state critic, ``agents/own_critic.py``) and ``extra_noise``
+(its D11 'lookahead' uniforms).
 
 Shapes: K learners of a pass, B minibatch rows, N agents, A action size (the largest,
 with each agent's padding 0, where sizes differ: ``agents/layout.py``), H hidden
@@ -52,13 +53,12 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, fields
-from functools import partial
 
 import torch
 from torch import Tensor
 
 from agents.batch import Batch, LearnerPlan, Noise, draw_uniform, gumbel_softmax, softmax
-from agents.config import MADDPGConfig, MPTNCEConfig
+from agents.config import MADDPGConfig
 from agents.model import (
     MAModel,
     mlp_forward,
@@ -68,7 +68,6 @@ from agents.model import (
     soft_update,
 )
 from agents.optim import StackedAdam, clip_grads_
-from agents.own_critic import OwnCritic, masked_own_value
 
 
 @dataclass
@@ -126,12 +125,13 @@ class LearnContext:
         self.cache: dict[str, Tensor] = {}
 
 
-def _leaves(params: list[Tensor], rows: slice) -> list[Tensor]:
+def row_leaves(params: list[Tensor], rows: slice) -> list[Tensor]:
     """Autograd leaves that view rows ``rows`` of each stacked parameter (no copy)."""
     return [p.detach()[rows].requires_grad_() for p in params]
 
 
-def _rows_of(params: list[Tensor], rows: slice) -> list[Tensor]:
+def rows_of(params: list[Tensor], rows: slice) -> list[Tensor]:
+    """Rows ``rows`` of each stacked parameter (views, in the autograd graph)."""
     return [p[rows] for p in params]
 
 
@@ -339,7 +339,7 @@ class MADDPG:
         ctx = LearnContext(batch, noise, rows, self._plan(rows))
         if target_q is None:
             ctx.a_next = self.target_actions(batch.next_obs, noise.target)
-            tp = _rows_of(self.target_model.critic.params(), rows)
+            tp = rows_of(self.target_model.critic.params(), rows)
             ctx.target_pre1 = self.critic_first_layer(tp[0], tp[1], batch.next_obs, ctx.a_next)
             ctx.q_next = mlp_head_nograd(tp, ctx.target_pre1).squeeze(-1)
             target_q = self.critic_target(ctx)
@@ -384,7 +384,7 @@ class MADDPG:
         batch, plan, cfg = ctx.batch, ctx.plan, self.config
 
         # Critic (Eq. 2): Q_i(S, A) with the batch's actions.
-        critic = _leaves(self.model.critic.params(), ctx.rows)
+        critic = row_leaves(self.model.critic.params(), ctx.rows)
         pre1 = self.critic_first_layer(critic[0], critic[1], batch.obs, batch.act)
         q = mlp_head(critic, pre1).squeeze(-1)
         critic_loss = (q - ctx.y).square().mean(dim=1)
@@ -393,7 +393,7 @@ class MADDPG:
         # input columns change, so the critic's first layer is corrected, not recomputed
         # (docs/performance.md, item 5); the critic enters detached: the actor step leaves it.
         ctx.actor_params = [
-            _leaves(self.model.actors[part.g].params(), part.local) for part in plan.parts
+            row_leaves(self.model.actors[part.g].params(), part.local) for part in plan.parts
         ]
         parts = self.policy_logits(ctx, batch.obs)
         if self.layout.uniform_actions:
@@ -481,74 +481,3 @@ class MADDPG:
         self.target_model.load_state_dict(state["target_model"])
         for k, o in opts.items():
             o.load_state_dict(state["optim"][k])
-
-
-class MPTNCE(MADDPG):
-    """MPT-NCE (Li et al. 2022, Section 3.2): MADDPG with Eq. 7 and Eq. 9.
-
-    The paper's math is exactly two overrides: ``critic_target`` (Eq. 7, performance
-    discrimination; D9, D10) and ``actor_objective`` (Eq. 9, random mutation; D11).
-    ``__init__`` plugs in what they read: the D10 own-state value (``agents/own_critic.py``;
-    'local' adds an auxiliary network the base algorithm trains) and D11's lookahead
-    uniforms. With ``alpha=1, delta=0, beta=1, phi=0`` and the default target form, every
-    MADDPG loss, gradient and weight is reproduced exactly.
-    """
-
-    def __init__(self, model: MAModel, config: MADDPGConfig, mptnce: MPTNCEConfig) -> None:
-        wants_own = mptnce.own_q == "local"
-        if wants_own != (model.own_critics is not None):
-            raise ValueError(
-                f"mptnce.own_q={mptnce.own_q!r} needs MAModel(..., own_critic={wants_own})"
-            )
-        super().__init__(model, config)
-        self.mptnce = mptnce
-        self.own_target = True
-        if mptnce.policy_lookahead == "lookahead":
-            self.extra_noise = ("lookahead",)
-        if mptnce.own_q == "local":
-            own = OwnCritic(self)
-            self.auxiliary.append(own)
-            self.own_value = own.target_value
-        elif mptnce.own_q == "masked":
-            self.own_value = partial(masked_own_value, self)
-        else:
-            self.own_value = None
-        """D10: ``ctx -> Q'_own(o'_i, a'_i) [K, B]``, or None ('none' drops Eq. 7's δ term)."""
-
-    # ----------------------------------------------------------- Eq. 7 -----------------
-    def critic_target(self, ctx: LearnContext) -> Tensor:
-        """Eq. 7 (performance discrimination) in the D9 ``target_form``:
-
-        discounted:       y = r + γ(1−d)·(α·Q'(S', A') + δ·Q'_own(s', a'))
-        literal:          y = r +  (1−d)·(α·Q'(S', A') + δ·Q'_own(s', a'))
-        joint_discounted: y = r +  (1−d)·(αγ·Q'(S', A') + δ·Q'_own(s', a'))
-
-        Q'_own as D10 ``own_q`` says ('none' drops the δ term) -> ``[K, B]``."""
-        m, b, gamma = self.mptnce, ctx.batch, self.config.gamma
-        joint = m.alpha * ctx.q_next
-        if m.target_form == "joint_discounted":
-            joint = gamma * joint
-        value = joint if self.own_value is None else joint + m.delta * self.own_value(ctx)
-        if m.target_form == "discounted":
-            return b.rew + gamma * (1.0 - b.done) * value
-        return b.rew + (1.0 - b.done) * value
-
-    # ----------------------------------------------------------- Eq. 9 -----------------
-    def actor_objective(self, ctx: LearnContext, q_policy: Tensor) -> Tensor:
-        """Eq. 9 (random mutation): ``β·Q_i(S, A with a_i = π_i(o_i)) + φ·Q'_i(S', A')``.
-
-        D11 'lookahead': inside Q'_i the learner's own next action is its ONLINE actor's
-        Gumbel sample on o'_i (the gradient flows through it), the other agents' next
-        actions are step 1's target actions, and the target critic is frozen. 'none':
-        Q'_i(S', A') of the critic target, a constant -> ``[K, B]``."""
-        m = self.mptnce
-        if m.policy_lookahead == "lookahead":
-            plan, tp = ctx.plan, _rows_of(self.target_model.critic.params(), ctx.rows)
-            logits_next = self.policy_logits(ctx, ctx.batch.next_obs)
-            a_look = self.sample_policy(ctx, logits_next, ctx.noise.lookahead)
-            delta = a_look - plan.own_act(ctx.a_next)
-            pre = ctx.target_pre1 + torch.bmm(delta, plan.own_act_weight(tp[0]))
-            q_look = mlp_head(tp, pre).squeeze(-1)
-        else:
-            q_look = ctx.q_next
-        return m.beta * q_policy + m.phi * q_look
