@@ -210,10 +210,10 @@ def curve_members(names: list[str]) -> dict[str, np.ndarray]:
 def train_one(cfg: EnvRunConfig, results: Path, progress: bool = True) -> Path:
     """``train`` in a process set up as ``reproduce train``'s (one torch thread, the heap
     kept, a missing GPU refused before anything is written)."""
-    from .launch import _init_worker, check_device
+    from .process import check_device, init_worker
 
     check_device(cfg)
-    _init_worker()
+    init_worker()
     return train(cfg, results, progress=progress)
 
 

@@ -1,6 +1,7 @@
-"""Running a plan of runs: the local process pool, the per-run worker set-up, failures
-reported per run, the progress line, and a plan's status (``reproduce/run/launch_ray.py``
-is the Ray launcher)."""
+"""Running a plan of runs: the local process pool, failures reported per run, the progress
+line, and a plan's status (``reproduce/run/launch_ray.py`` is the Ray launcher;
+``reproduce/run/worker.py`` what either's worker does with one run, ``process.py`` its
+set-up)."""
 
 from __future__ import annotations
 
@@ -10,44 +11,9 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from . import cost
-from .config import ExperimentConfig
+from .process import check_device, init_worker
 from .runlog import is_finished, read_json
-
-
-def _init_worker() -> None:
-    import torch
-
-    from .memory import keep_heap
-
-    torch.set_num_threads(1)  # one intra-op thread per process (docs/performance.md, item 6)
-    keep_heap()  # no page faults re-taken every learn round (reproduce/run/memory.py)
-
-
-def check_device(cfg: ExperimentConfig) -> None:
-    """Before anything is written: a run asked for on a missing GPU fails here, not after
-    its folder holds a config that a retry on the CPU would conflict with."""
-    dev = cfg.maddpg.device
-    if dev.startswith("cuda"):
-        import torch
-
-        index = int(dev.split(":")[1]) if ":" in dev else 0
-        if not torch.cuda.is_available() or index >= torch.cuda.device_count():
-            raise RuntimeError(
-                f"--device {dev}: no such CUDA device here (torch.cuda.is_available() is "
-                f"{torch.cuda.is_available()}, {torch.cuda.device_count()} device(s)); "
-                "use --device cpu"
-            )
-
-
-def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Path:
-    check_device(cfg)
-    _init_worker()
-    if isinstance(cfg, ExperimentConfig):
-        from .train import train
-    else:  # an --env run (reproduce all --env; reproduce/run/env_run.py)
-        from .env_run import train
-
-    return train(cfg, results, progress=progress)
+from .worker import call, train_one
 
 
 def run_all(
@@ -86,29 +52,15 @@ def run_all(
     elif jobs == 1:
         progress.started()
         for cfg, root in todo:
-            progress.finished(cfg, root, _call(train_one, cfg, root, True))
+            progress.finished(cfg, root, call(train_one, cfg, root, True))
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
-                                 initializer=_init_worker) as pool:  # fmt: skip
-            futures = {pool.submit(_call, train_one, c, r, False): (c, r) for c, r in todo}
+                                 initializer=init_worker) as pool:  # fmt: skip
+            futures = {pool.submit(call, train_one, c, r, False): (c, r) for c, r in todo}
             progress.started(min(jobs, len(todo)))
             for fut in as_completed(futures):
                 progress.finished(*futures[fut], fut.result())
     return progress.close()
-
-
-def _call(fn, cfg, root, flag):
-    """``fn(cfg, root, flag)``, its failure returned rather than raised: one failed run
-    must not take the others down."""
-    from .runlog import RunBusy
-
-    try:
-        fn(cfg, root, flag)
-        return None
-    except RunBusy as err:
-        return err
-    except Exception as err:  # noqa: BLE001 (reported per run, then the exit code says so)
-        return RuntimeError(f"{type(err).__name__}: {err}")
 
 
 class Progress:

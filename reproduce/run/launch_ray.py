@@ -20,9 +20,9 @@ reported, not retried)."""
 
 
 def _train_task(cfg, root: str) -> Exception | None:
-    from .launch import _call, train_one
+    from .worker import call, train_one
 
-    return _call(train_one, cfg, Path(root), False)
+    return call(train_one, cfg, Path(root), False)
 
 
 def _init(address: str | None) -> None:

@@ -31,10 +31,10 @@ def _config(folder: Path) -> ExperimentConfig:
 def regenerate(folder: Path) -> str:
     """Retrain ``folder``'s run to its half-way episode in a scratch folder, check the
     returns, and install the half-way ``policy_mid.pt``; returns a one-line report."""
-    from .launch import _init_worker
+    from .process import init_worker
     from .train import _half, run_folder, train
 
-    _init_worker()
+    init_worker()
 
     folder = Path(folder)
     if not is_finished(folder):
