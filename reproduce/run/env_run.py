@@ -115,6 +115,11 @@ class EnvRunConfig:
     def with_overrides(self, overrides: dict[str, Any]) -> EnvRunConfig:
         return EnvRunConfig.from_dict(_merge(dataclasses.asdict(self), overrides))
 
+    def run_folder(self, results: Path) -> Path:
+        """``run_folder(results, self)``, for ``train.run_folder``, which reaches an --env
+        run's folder through its config (``train`` is imported by this module)."""
+        return run_folder(results, self)
+
 
 def resolve(spec: str, method: str, seed: int, is_quick: bool, overrides: dict) -> EnvRunConfig:
     """The run's config, shrunk as ``reproduce.run.config.quick`` shrinks the paper's runs."""

@@ -50,9 +50,7 @@ class RunConflict(RuntimeError):
 
 def run_folder(results: Path, cfg: ExperimentConfig) -> Path:
     if not isinstance(cfg, ExperimentConfig):  # an --env run's (reproduce/run/env_run.py)
-        from .env_run import run_folder as env_run_folder
-
-        return env_run_folder(results, cfg)
+        return cfg.run_folder(results)
     return Path(results) / "runs" / cfg.experiment / cfg.method / f"seed{cfg.seed}"
 
 
