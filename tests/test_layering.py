@@ -1,6 +1,7 @@
 """The layering the layout promises (README, "Layout"): ``paper_env`` and ``agents`` never
-import each other (nor ``reproduce``), and inside ``reproduce`` the ``run`` subpackage,
-which writes run data, never imports ``analysis``, which reads it."""
+import each other (nor ``reproduce``), inside ``reproduce`` the ``run`` subpackage, which
+writes run data, never imports ``analysis``, which reads it, and no module of the three
+packages imports, even inside a function, a module that imports it back (issue 31)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _imports(path: Path) -> set[str]:
+PACKAGES = ("agents", "paper_env", "reproduce")
+
+
+def _imports(path: Path, root: Path = ROOT) -> set[str]:
     """Absolute names of every module ``path`` imports (relative imports resolved)."""
-    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
+    package = ".".join(path.relative_to(root).with_suffix("").parts[:-1])
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
@@ -59,3 +63,115 @@ def test_provenance_reads_the_whole_checkout():
 
     assert train.CHECKOUT == ROOT
     assert {"agents", "paper_env", "reproduce"} <= {p.name for p in train.CHECKOUT.iterdir()}
+
+
+def _modules(root: Path) -> dict[str, Path]:
+    """Every module of ``PACKAGES`` under ``root`` by its dotted name (a package's
+    ``__init__.py`` by the package's)."""
+    out = {}
+    for top in PACKAGES:
+        for path in sorted((root / top).rglob("*.py")):
+            parts = path.relative_to(root).with_suffix("").parts
+            out[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    return out
+
+
+def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
+    """Module -> the project's modules it imports anywhere in its text, inside functions
+    included; a name is the longest module that holds it (``from agents.batch import Noise``
+    is ``agents.batch``, ``from . import cost`` in ``reproduce/run`` is
+    ``reproduce.run.cost``). A package's ``__init__`` importing its own submodules (to
+    re-export them) is no edge: Python runs it before any of them anyway."""
+    modules = _modules(root)
+
+    def resolve(name: str) -> str | None:
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph = {}
+    for mod, path in modules.items():
+        names = [n for n in _imports(path, root) if n.split(".")[0] in PACKAGES]
+        own = mod + "." if path.name == "__init__.py" else None
+        graph[mod] = {
+            t for t in map(resolve, names) if t and t != mod and not (own and t.startswith(own))
+        }
+    return graph
+
+
+def circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles: strongly connected components of more than one module
+    (Tarjan's algorithm), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+def _describe(graph: dict[str, set[str]], found: list[list[str]]) -> str:
+    lines = ["import circles (imports inside functions count):"]
+    for component in found:
+        lines.append("  " + " <-> ".join(component))
+        lines += [
+            f"    {a} imports {b}" for a in component for b in sorted(graph[a]) if b in component
+        ]
+    return "\n".join(lines)
+
+
+def test_no_import_circles():
+    graph = import_graph()
+    found = circles(graph)
+    assert not found, _describe(graph, found)
+
+
+def test_the_circle_check_sees_imports_inside_functions():
+    graph = import_graph()
+    assert "reproduce.run.launch_ray" in graph["reproduce.run.launch"]  # inside run_all
+    assert "reproduce.run.env_run" in graph["reproduce.run.worker"]  # inside train_one
+    assert "agents.own_critic" in graph["agents.mptnce"]
+
+
+def test_the_circle_check_finds_a_circle_through_a_function(tmp_path):
+    files = {
+        "agents/__init__.py": "from agents.a import x\nfrom .c import z\n",
+        "agents/a.py": "x = 1\n\n\ndef f():\n    from .b import y\n\n    return y\n",
+        "agents/b.py": "from agents.a import x\n\ny = x\n",
+        "agents/c.py": "from agents import x\n\nz = x\n",  # re-exported: no circle
+        "reproduce/__init__.py": "",
+        "reproduce/run/__init__.py": "",
+        "reproduce/run/d.py": "def g():\n    from ..e import w\n",
+        "reproduce/e.py": "import reproduce.run.d\n\nw = 0\n",
+    }
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    graph = import_graph(tmp_path)
+    assert circles(graph) == [["agents.a", "agents.b"], ["reproduce.e", "reproduce.run.d"]]
+    assert "agents.b imports agents.a" in _describe(graph, circles(graph))
