@@ -7,8 +7,10 @@ import sys
 from pathlib import Path
 
 from .run.config import ExperimentConfig, quick
-from .run.launch import BUSY_EXIT, Progress, check_device, run_all, status, train_one
+from .run.launch import BUSY_EXIT, Progress, run_all, status
+from .run.process import check_device
 from .run.runlog import is_finished
+from .run.worker import train_one
 
 __all__ = ["BUSY_EXIT", "Progress", "check_device", "run_all", "status", "train_one"]
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import filecmp
 import os
+import shutil
 import site
 import subprocess
 import sys
@@ -36,9 +37,17 @@ def test_an_installed_package_runs_the_quick_pipeline_from_any_folder(tmp_path):
     code = "import sysconfig; print(sysconfig.get_paths()['purelib'])"
     purelib = subprocess.run([str(py), "-c", code], capture_output=True, text=True, check=True)
     Path(purelib.stdout.strip(), "deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
-    wheels = tmp_path / "wheels"  # built by this environment's setuptools, installed there
+    # built from a copy (an in-tree build/ keeps files the checkout no longer has) by this
+    # environment's setuptools, then installed into the fresh venv
+    src, wheels = tmp_path / "src", tmp_path / "wheels"
+    skip = shutil.ignore_patterns("__pycache__", "*.egg-info")
+    for name in ("pyproject.toml", "README.md"):
+        src.mkdir(exist_ok=True)
+        shutil.copy2(ROOT / name, src / name)
+    for pkg in ("paper_env", "agents", "reproduce"):
+        shutil.copytree(ROOT / pkg, src / pkg, ignore=skip)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
-                    "--no-build-isolation", "-w", str(wheels), str(ROOT)], check=True)  # fmt: skip
+                    "--no-build-isolation", "-w", str(wheels), str(src)], check=True)  # fmt: skip
     [wheel] = wheels.glob("*.whl")
     subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", str(wheel)],
                    check=True, cwd=tmp_path)  # fmt: skip
