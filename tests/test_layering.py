@@ -6,6 +6,7 @@ packages imports, even inside a function, a module that imports it back (issue 3
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -175,3 +176,24 @@ def test_the_circle_check_finds_a_circle_through_a_function(tmp_path):
     graph = import_graph(tmp_path)
     assert circles(graph) == [["agents.a", "agents.b"], ["reproduce.e", "reproduce.run.d"]]
     assert "agents.b imports agents.a" in _describe(graph, circles(graph))
+
+
+def test_the_checkout_is_defined_once_and_every_user_takes_it_from_there():
+    """``CHECKOUT`` is ``reproduce/run/identity.py``'s alone: files move to other depths,
+    and a second ``parents[k]`` would go stale silently. Every module that names it gets
+    the same folder."""
+    import importlib
+
+    from reproduce.run.identity import CHECKOUT
+
+    assert CHECKOUT == ROOT
+    users = []
+    for name, path in _modules(ROOT).items():
+        text = path.read_text()
+        if name != "reproduce.run.identity":
+            assert "parents[" not in text.replace("Path(__file__).resolve().parent ", ""), name
+        if re.search(r"\bCHECKOUT\b", text) and name != "reproduce.run.identity":
+            users.append(name)
+    assert len(users) >= 4
+    for name in users:
+        assert importlib.import_module(name).CHECKOUT == ROOT, name

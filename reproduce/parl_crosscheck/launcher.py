@@ -17,9 +17,9 @@ import sys
 import time
 from pathlib import Path
 
+from ..run.identity import CHECKOUT
 from . import settings
 
-CHECKOUT = Path(__file__).resolve().parents[2]
 VENV = CHECKOUT / ".parl-venv"
 SEEDS = tuple(range(10))
 THREAD_ENV = {

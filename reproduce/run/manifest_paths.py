@@ -16,6 +16,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .identity import CHECKOUT
+
 ENTRY = ("reproduce/__main__.py", "reproduce/cli.py")
 """Scripts that ``python -m reproduce`` runs: recorded as that command."""
 
@@ -79,8 +81,7 @@ def _args(cmd: str) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     results = Path(args[0]) if args else Path("results")
-    root = Path(__file__).resolve().parents[2]
-    for path in rewrite(results, root):
+    for path in rewrite(results, CHECKOUT):
         print(path)
     return 0
 
