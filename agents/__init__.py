@@ -7,15 +7,34 @@ The package knows only observation and action sizes; it imports nothing from
 ``paper_env``.
 """
 
-from agents.agent import MultiAgent, resolve_device
-from agents.batch import Batch, Noise, draw_uniform, gumbel_softmax
-from agents.config import MADDPGConfig, MPTNCEConfig, OptimConfig
-from agents.layout import AgentLayout
-from agents.maddpg import MADDPG, LearnContext, LearnStats
-from agents.model import MAModel, StackedMLP, soft_update
-from agents.mptnce import MPTNCE
-from agents.optim import StackedAdam, clip_grads_
-from agents.replay import JointReplay
+import importlib
+
+_WHERE = {
+    "MultiAgent": "agent", "resolve_device": "agent",
+    "Batch": "batch", "Noise": "batch", "draw_uniform": "batch", "gumbel_softmax": "batch",
+    "MADDPGConfig": "config", "MPTNCEConfig": "config", "OptimConfig": "config",
+    "AgentLayout": "layout",
+    "MADDPG": "maddpg", "LearnContext": "maddpg", "LearnStats": "maddpg",
+    "MAModel": "model", "StackedMLP": "model", "soft_update": "model",
+    "MPTNCE": "mptnce",
+    "StackedAdam": "optim", "clip_grads_": "optim",
+    "JointReplay": "replay",
+}  # fmt: skip
+"""Each public name's module: loaded on first use (PEP 562), so that ``agents.config``
+(what the analysis reads) is importable without torch."""
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f"agents.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'agents' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_WHERE])
+
 
 __all__ = [
     "MADDPG",

@@ -197,3 +197,29 @@ def test_the_checkout_is_defined_once_and_every_user_takes_it_from_there():
     assert len(users) >= 4
     for name in users:
         assert importlib.import_module(name).CHECKOUT == ROOT, name
+
+
+REPORTS = ("reproduce.analysis.report", "reproduce.analysis.study_report",
+           "reproduce.analysis.benchmark_table", "reproduce.analysis.robustness_table",
+           "reproduce.analysis.calibrated_report", "reproduce.analysis.stability_report",
+           "reproduce.analysis.parl_crosscheck_table", "reproduce.analysis.rerun_compare",
+           "reproduce.run.check", "reproduce.run.cost")  # fmt: skip
+"""The report path and the results check: they read files, and need no torch to do it."""
+
+
+def test_the_report_path_does_not_load_torch():
+    import subprocess
+    import sys
+
+    code = "import sys; import " + ", ".join(REPORTS) + "; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, check=True)  # fmt: skip
+    assert out.stdout.strip() == "False", "importing the report modules loaded torch"
+
+
+def test_the_agents_package_exports_every_public_name_lazily():
+    import agents
+
+    assert sorted(agents.__all__) == sorted(agents._WHERE)
+    for name in agents.__all__:
+        assert getattr(agents, name).__name__ == name or callable(getattr(agents, name))
