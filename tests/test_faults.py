@@ -14,6 +14,7 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -148,3 +149,35 @@ def test_a_run_folder_deleted_while_its_run_trains_is_not_recreated_without_its_
     monkeypatch.undo()
     assert main([*ARGS, "--results", str(tmp_path)]) == 0  # trains it again from episode 0
     _same(clean, folder)
+
+
+def test_ctrl_c_stops_a_parallel_protocol_and_starts_no_queued_run(tmp_path):
+    """A terminal's Ctrl-C reaches every process of the foreground group. The pool used to
+    hand each worker's KeyboardInterrupt back as a result and give it the next queued run,
+    so an interrupted protocol went on training its whole queue; now the running runs stop
+    (they resume from their last checkpoint), no queued run starts, and the command again
+    finishes the protocol."""
+    results = tmp_path / "r"
+    cmd = [sys.executable, "-m", "reproduce", "all", "--quick", "--jobs", "2", "--results",
+           str(results), "--no-tensorboard", "--set", "episodes=160"]  # fmt: skip
+
+    def start():
+        os.setpgrp()  # a foreground job of its own
+        signal.signal(signal.SIGINT, signal.SIG_DFL)  # as a terminal starts it
+
+    proc = subprocess.Popen(cmd, cwd=ROOT, preexec_fn=start, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.time() + 300
+    while len(list(results.glob("runs/*/*/seed*/manifest.json"))) < 2:
+        assert time.time() < deadline and proc.poll() is None, "no run finished"
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    started_then = len(list(results.glob("runs/*/*/seed*/config.json")))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted. Finished runs are kept" in err
+    started = len(list(results.glob("runs/*/*/seed*/config.json")))
+    assert started <= started_then + 1 < 8  # the queue was not trained (one may have begun)
+    rerun = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stdout[-2000:] + rerun.stderr[-2000:]
+    assert len(list(results.glob("runs/*/*/seed*/manifest.json"))) == 8

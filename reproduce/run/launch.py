@@ -13,7 +13,7 @@ from pathlib import Path
 from . import cost
 from .process import check_device, init_worker
 from .runlog import is_finished, read_json
-from .worker import call, train_one
+from .worker import call, pool_call, train_one
 
 
 def run_all(
@@ -56,10 +56,15 @@ def run_all(
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
                                  initializer=init_worker) as pool:  # fmt: skip
-            futures = {pool.submit(call, train_one, c, r, False): (c, r) for c, r in todo}
+            futures = {pool.submit(pool_call, train_one, c, r, False): (c, r) for c, r in todo}
             progress.started(min(jobs, len(todo)))
-            for fut in as_completed(futures):
-                progress.finished(*futures[fut], fut.result())
+            try:
+                for fut in as_completed(futures):
+                    progress.finished(*futures[fut], fut.result())
+            except KeyboardInterrupt:  # the queued runs are not started; see pool_call
+                pool.shutdown(wait=True, cancel_futures=True)
+                progress.bar.close()
+                raise
     return progress.close()
 
 
