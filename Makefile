@@ -54,8 +54,12 @@ $(PARL_STAMP):
 ## PARL 2.2.1 + PaddlePaddle 2.6.2 in $(PARL_VENV): the PARL crosscheck, the fixture generator
 parl-venv: $(PARL_STAMP)
 
-NOT_MOUNTED = if [ -n "$(MOUNT)" ] && ! $(PY) -c 'import os, sys; \
-	sys.exit(not os.path.ismount(sys.argv[1]))' "$(MOUNT)"; then echo "make run: no host \
+# mounted: MOUNT (or the nearest folder above it that exists, for -v HOST:/app) is on
+# another device than the container's root
+NOT_MOUNTED = if [ -n "$(MOUNT)" ] && ! $(PY) -c 'import os, sys, pathlib; \
+	p = next(q for q in (pathlib.Path(sys.argv[1]), *pathlib.Path(sys.argv[1]).parents) \
+	if q.exists()); sys.exit(os.stat(p).st_dev == os.stat("/").st_dev)' "$(MOUNT)"; \
+	then echo "make run: no host \
 	folder is mounted on $(MOUNT): the output stays in this container's $(RESULTS) and \
 	'docker run --rm' discards it; to keep it (and to resume), mount one: docker run -v \
 	\"\$$PWD/out:$(MOUNT)\" IMAGE"; fi

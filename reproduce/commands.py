@@ -269,6 +269,8 @@ def rerun_step(results: Path, against: Path) -> str:
             out.unlink()  # a comparison of earlier runs no longer describes this folder
         return f"rerun comparison skipped: {why}.\n"
     df = rc.compare(results, against, pairs)
+    if df.empty:
+        return "rerun comparison skipped: the runs share no compared quantity.\n"
     text = rc.markdown(df, results, rc.machines(pairs))
     atomic_write_bytes(out, text.encode())
     verdict, n, p = rc.overall(df)

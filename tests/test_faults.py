@@ -151,12 +151,15 @@ def test_a_run_folder_deleted_while_its_run_trains_is_not_recreated_without_its_
     _same(clean, folder)
 
 
-def test_ctrl_c_stops_a_parallel_protocol_and_starts_no_queued_run(tmp_path):
-    """A terminal's Ctrl-C reaches every process of the foreground group. The pool used to
-    hand each worker's KeyboardInterrupt back as a result and give it the next queued run,
-    so an interrupted protocol went on training its whole queue; now the running runs stop
-    (they resume from their last checkpoint), no queued run starts, and the command again
-    finishes the protocol."""
+@pytest.mark.parametrize("to", ["group", "driver"])
+def test_ctrl_c_stops_a_parallel_protocol_and_starts_no_queued_run(tmp_path, to):
+    """A terminal's Ctrl-C reaches every process of the foreground group (``group``);
+    ``kill -INT`` or a container without a terminal reaches the driver alone (``driver``).
+    The pool used to hand each worker's KeyboardInterrupt back as a result and give it the
+    next queued run, so an interrupted protocol went on training its whole queue (and with
+    the driver alone signalled it waited for the running runs); now the running runs stop
+    at once (they resume from their last checkpoint), no queued run starts, and the
+    command again finishes the protocol."""
     results = tmp_path / "r"
     cmd = [sys.executable, "-m", "reproduce", "all", "--quick", "--jobs", "2", "--results",
            str(results), "--no-tensorboard", "--set", "episodes=160"]  # fmt: skip
@@ -171,9 +174,11 @@ def test_ctrl_c_stops_a_parallel_protocol_and_starts_no_queued_run(tmp_path):
     while len(list(results.glob("runs/*/*/seed*/manifest.json"))) < 2:
         assert time.time() < deadline and proc.poll() is None, "no run finished"
         time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGINT)
+    (os.killpg if to == "group" else os.kill)(proc.pid, signal.SIGINT)
     started_then = len(list(results.glob("runs/*/*/seed*/config.json")))
+    t0 = time.time()
     _, err = proc.communicate(timeout=120)
+    assert time.time() - t0 < 30  # not after the running runs finished
     assert proc.returncode == 130, err
     assert "interrupted. Finished runs are kept" in err
     started = len(list(results.glob("runs/*/*/seed*/config.json")))

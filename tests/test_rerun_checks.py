@@ -167,7 +167,7 @@ def test_results_readme_lists_each_rerun_verdict(tmp_path):
     row = {"group": "runs/tracking/maddpg", "rerun_seeds": "0", "rerun_mean": 1.0,
            "committed_same_seeds_mean": 1.0, "committed_mean": 1.0, "committed_seeds": 10,
            "distance_se": 9.0, "p_family": 0.01, "differs_beyond": 2.0, "critical_se": 3.0,
-           "smallest_p": 0.003, "seeds": 3}  # fmt: skip
+           "smallest_p": 0.003, "se": 1.0, "seeds": 3}  # fmt: skip
     df = pd.DataFrame([
         {**row, "quantity": "table4 overall", "verdict": "differs"},
         *({**row, "quantity": f"table5 {c}", "verdict": "differs"} for c in ("a", "b")),

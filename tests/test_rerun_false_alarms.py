@@ -83,7 +83,7 @@ def _rates(committed, rule, n: int) -> tuple[float, float]:
     return float(np.mean(alone)), float(np.mean(folders))
 
 
-@pytest.mark.parametrize("n", [1, 3])
+@pytest.mark.parametrize("n", [1, 2, 3])  # n = 1 cannot flag at all; 2 and 3 can
 def test_a_genuine_draw_is_called_differs_at_most_five_percent_of_the_time(committed, n):
     alone, folders = _rates(committed, _permutation_rule, n)
     print(f"n={n}: one group {alone:.3f}, whole folder {folders:.3f}")

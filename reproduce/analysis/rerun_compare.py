@@ -278,13 +278,16 @@ def power_line(df: pd.DataFrame) -> str:
     errors, or that no split can reach ALPHA (one rerun seed against ten: p >= 1/11)."""
     crit, smallest = float(df["critical_se"].iloc[0]), float(df["smallest_p"].iloc[0])
     seeds = ", ".join(sorted({str(s) for s in df["seeds"]}))
+    if (df["se"] == 0).all():
+        return ("Every run gives every row the same value, so no split tells the rerun from "
+                "the committed runs: there is nothing to flag.")  # fmt: skip
     if not math.isfinite(crit):
         return (f"With {seeds} rerun seed(s) per group this comparison cannot flag any "
                 f"shift: the smallest family-wise p-value any split reaches is "
                 f"{smallest:.3f} > {ALPHA}. Rerun 3 or more seeds per group for a test "
                 "that can.")  # fmt: skip
     return (f"With {seeds} rerun seed(s) per group a row is flagged once its rerun mean "
-            f"lies more than {crit:.2f} standard errors from the committed mean ('differs "
+            f"lies about {crit:.2f} standard errors or more from the committed mean ('differs "
             "beyond' gives it in the row's units); smaller shifts go unseen.")  # fmt: skip
 
 

@@ -30,7 +30,10 @@ def dumps(obj) -> bytes:
             arrays[key] = x
             return {"__array__": key}
         if isinstance(x, np.generic):  # a numpy scalar keeps its dtype
-            return {"__scalar__": x.dtype.str, "value": x.item()}
+            value = x.item()
+            if not isinstance(value, bool | int | float | str):
+                raise TypeError(f"{where}: a numpy {x.dtype} scalar is not data here")
+            return {"__scalar__": x.dtype.str, "value": value}
         if x is None or isinstance(x, bool | str):
             return x
         if isinstance(x, int | float):  # JSON keeps both exactly (NaN and inf included)
@@ -80,7 +83,13 @@ def loads(data: bytes, where: str | Path = "checkpoint"):
             return {_key(dec(k)): dec(v) for k, v in x["__items__"]}
         return {k: dec(v) for k, v in x.items()}
 
-    return dec(meta["data"])
+    try:
+        return dec(meta["data"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(
+            f"{where}: not a data-only checkpoint, so it is not loaded "
+            f"(its structure is damaged: {type(err).__name__}: {err})"
+        ) from err
 
 
 def _key(k):

@@ -11,9 +11,9 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from . import cost
-from .process import check_device, init_worker
+from .process import check_device
 from .runlog import is_finished, read_json
-from .worker import call, pool_call, train_one
+from .worker import call, pool_worker_init, stop_pool, train_one
 
 
 def run_all(
@@ -55,14 +55,14 @@ def run_all(
             progress.finished(cfg, root, call(train_one, cfg, root, True))
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
-                                 initializer=init_worker) as pool:  # fmt: skip
-            futures = {pool.submit(pool_call, train_one, c, r, False): (c, r) for c, r in todo}
+                                 initializer=pool_worker_init) as pool:  # fmt: skip
+            futures = {pool.submit(call, train_one, c, r, False): (c, r) for c, r in todo}
             progress.started(min(jobs, len(todo)))
             try:
                 for fut in as_completed(futures):
                     progress.finished(*futures[fut], fut.result())
-            except KeyboardInterrupt:  # the queued runs are not started; see pool_call
-                pool.shutdown(wait=True, cancel_futures=True)
+            except KeyboardInterrupt:
+                stop_pool(pool)
                 progress.bar.close()
                 raise
     return progress.close()

@@ -264,7 +264,7 @@ def load_checkpoint(path: Path, device="cpu") -> dict:
 
     try:
         ck = torch.load(path, map_location=device, weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, AttributeError) as err:
+    except pickle.UnpicklingError as err:
         lines = [t.strip() for t in str(err).splitlines() if t.strip()]
         why = [t for t in lines if "GLOBAL" in t] or lines[-1:]  # what it would import
         reason = why[0].split("error: ", 1)[-1].split(". Please use")[0][:300] if why else ""
@@ -274,6 +274,11 @@ def load_checkpoint(path: Path, device="cpu") -> dict:
             f"(loading it could run code); reason: {reason}. Delete it to restart the run "
             "from its first episode, or resume it with the version that wrote it if you "
             "trust its source"
+        ) from err
+    except (RuntimeError, EOFError, AttributeError, OSError) as err:
+        raise ValueError(
+            f"{path}: damaged or truncated checkpoint ({type(err).__name__}: "
+            f"{str(err).strip()[:200]}); delete it to restart the run from its first episode"
         ) from err
     if not isinstance(ck, dict) or "agent" not in ck:
         raise ValueError(f"{path}: not a resume checkpoint (no learner state); delete it to "

@@ -34,25 +34,27 @@ def call(fn, cfg, root, flag):
         return RuntimeError(f"{type(err).__name__}: {err}")
 
 
-class Interrupted(RuntimeError):
-    """A pool worker's run stopped by Ctrl-C (or one it did not start after that)."""
+def pool_worker_init() -> None:
+    """A process-pool worker's set-up: ``init_worker``, and Ctrl-C left to the driver.
+    ``concurrent.futures`` hands a worker's KeyboardInterrupt back as the task's result
+    and gives the worker the next queued run, so a worker that took Ctrl-C itself went on
+    training the queue; the driver stops the workers instead (``stop_pool``)."""
+    import signal
+
+    init_worker()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-_STOPPED = False
-"""Set in a pool worker once Ctrl-C reached it: it starts no further run."""
+def stop_pool(pool) -> None:
+    """On Ctrl-C in the driver: no queued run starts, and the running ones stop now (each
+    resumes from its last checkpoint; the atomic writer leaves at most a temp file, the
+    run lock goes with the process), whether the signal reached the whole process group
+    (a terminal) or the driver alone (``kill -INT``, a container without a terminal)."""
+    import multiprocessing
 
-
-def pool_call(fn, cfg, root, flag):
-    """``call`` in a process-pool worker. A terminal's Ctrl-C reaches every process of the
-    foreground group; ``concurrent.futures`` hands a worker's KeyboardInterrupt back as the
-    task's result and gives the worker the next queued run, so without this an interrupted
-    protocol went on training its queue. Here the interrupted run ends (it resumes from
-    its last checkpoint) and the worker starts no other."""
-    global _STOPPED
-    if _STOPPED:
-        return Interrupted("not started: the protocol was interrupted")
-    try:
-        return call(fn, cfg, root, flag)
-    except KeyboardInterrupt:
-        _STOPPED = True
-        return Interrupted("interrupted; it resumes from its last checkpoint")
+    workers = multiprocessing.active_children()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in workers:
+        proc.terminate()
+    for proc in workers:
+        proc.join(timeout=30)
