@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..run.runlog import RunLog, is_finished, load_run, read_json
+from ..run.runlog import RunLog, finished_by_hash, is_finished, load_run, read_json
 from . import metrics, stats
 from .tables import _md_table
 
@@ -55,26 +55,6 @@ RULES = (
 )
 
 
-def _runs_by_hash(root: Path, skip: Path | None = None, committed: bool = False) -> dict[str, Path]:
-    """Finished runs under ``root`` by config hash, leaving out those under ``skip``;
-    ``committed``: also those under a ``reruns/`` folder of ``root`` (earlier reruns are
-    not the committed runs, though they share their configs)."""
-    out = {}
-    skip = Path(skip).resolve() if skip is not None else None
-    for m in sorted(Path(root).rglob("manifest.json")):
-        folder = m.parent
-        if not (folder / "config.json").exists() or not is_finished(folder):
-            continue
-        if skip is not None and folder.resolve().is_relative_to(skip):
-            continue
-        if committed and "reruns" in folder.relative_to(root).parts:
-            continue
-        h = read_json(folder / "config.json").get("config_hash")
-        if h:
-            out.setdefault(h, folder)
-    return out
-
-
 def pair(
     rerun_root: Path, committed_root: Path, lenient: bool = False
 ) -> list[tuple[Path, Path]] | tuple[list[tuple[Path, Path]], list[Path]]:
@@ -84,8 +64,8 @@ def pair(
     is its own twin, and so is every other ``reruns/`` folder there. ``lenient``: return
     ``(pairs, reruns without a twin)`` instead of refusing (``reproduce-all --against``,
     where a --quick run has no twin)."""
-    reruns = _runs_by_hash(rerun_root)
-    committed = _runs_by_hash(committed_root, skip=rerun_root, committed=True)
+    reruns = finished_by_hash(rerun_root)
+    committed = finished_by_hash(committed_root, skip=rerun_root, skip_reruns=True)
     if not reruns and not lenient:
         raise ValueError(f"no finished run under {rerun_root} (nothing to compare)")
     pairs = [(p, committed[h]) for h, p in reruns.items() if h in committed]

@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 
 from .identity import CHECKOUT
-from .runlog import read_json
+from .runlog import finished_by_hash, read_json
 
 REFERENCE = CHECKOUT / "results"
 """The committed runs whose wall times the estimate uses (absent in an installed package:
@@ -28,13 +28,11 @@ def committed_times(reference: Path = REFERENCE) -> dict[str, tuple[float, str]]
     """Config hash -> (wall time in s, CPU model) of every finished run under ``reference``,
     but for its ``reruns/`` (retrained under other kernels, some emulated, so slower)."""
     out: dict[str, tuple[float, str]] = {}
-    for manifest in sorted(Path(reference).rglob("manifest.json")):
-        if "reruns" in manifest.relative_to(reference).parts:
-            continue
-        m = read_json(manifest)
-        if m.get("status") == "finished" and m.get("config_hash") and m.get("wall_time_s"):
+    for h, folder in finished_by_hash(reference, skip_reruns=True).items():
+        m = read_json(folder / "manifest.json")
+        if m.get("wall_time_s"):
             cpu = str(m.get("hardware", {}).get("processor") or "an unrecorded CPU")
-            out.setdefault(m["config_hash"], (float(m["wall_time_s"]), cpu))
+            out[h] = (float(m["wall_time_s"]), cpu)
     return out
 
 

@@ -183,6 +183,30 @@ def finished_run(folder: Path, config_hash: str) -> RunLog | None:
     return None
 
 
+def finished_by_hash(
+    root: Path, skip: Path | None = None, skip_reruns: bool = False
+) -> dict[str, Path]:
+    """Every finished run folder under ``root`` by its config hash (the first in path
+    order), leaving out those under ``skip`` and, with ``skip_reruns``, those under a
+    ``reruns/`` folder of ``root`` (retrained copies of committed runs, sharing their
+    configs). What the rerun comparison pairs and the cost estimate times."""
+    root = Path(root)
+    skip = Path(skip).resolve() if skip is not None else None
+    out: dict[str, Path] = {}
+    for m in sorted(root.rglob("manifest.json")):
+        folder = m.parent
+        if not (folder / "config.json").exists() or not is_finished(folder):
+            continue
+        if skip is not None and folder.resolve().is_relative_to(skip):
+            continue
+        if skip_reruns and "reruns" in folder.relative_to(root).parts:
+            continue
+        h = read_json(folder / "config.json").get("config_hash")
+        if h:
+            out.setdefault(h, folder)
+    return out
+
+
 def finished_runs(root: Path) -> list[RunLog]:
     """Every finished run under ``root`` (``runs/<experiment>/<method>/seed<k>``), sorted."""
     out = []
