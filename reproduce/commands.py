@@ -9,8 +9,8 @@ from pathlib import Path
 from .run.config import ExperimentConfig, quick
 from .run.launch import BUSY_EXIT, Progress, run_all, status
 from .run.process import check_device
-from .run.runlog import is_finished
 from .run.worker import train_one
+from .store.runfolder import is_finished
 
 __all__ = ["BUSY_EXIT", "Progress", "check_device", "run_all", "status", "train_one"]
 
@@ -112,8 +112,9 @@ def eval_runs(plan: list, results: Path, scenes: int) -> int:
     from paper_env import VectorEnv
 
     from .run.evaluate import evaluate
-    from .run.runlog import atomic_write_json
-    from .run.train import load_policy, run_folder
+    from .run.train import load_policy
+    from .store.atomic import atomic_write_json
+    from .store.runfolder import run_folder
 
     skipped = 0
     for cfg in plan:
@@ -201,7 +202,7 @@ def verify_run(
 def compare_rerun(other: Path, results: Path, out: Path | None) -> int:
     """Exit 0 if the rerun is consistent with the committed runs, else 1."""
     from .analysis import rerun_compare as rc
-    from .run.runlog import atomic_write_bytes
+    from .store.atomic import atomic_write_bytes
 
     pairs = rc.pair(other, results)
     df = rc.compare(other, results, pairs)
@@ -254,7 +255,7 @@ def rerun_step(results: Path, against: Path) -> str:
     ``results/compare_rerun.md``; a screen saying why it was skipped where no finished run
     has a committed twin (a --quick run, another reading), never a failure."""
     from .analysis import rerun_compare as rc
-    from .run.runlog import atomic_write_bytes
+    from .store.atomic import atomic_write_bytes
 
     out = Path(results) / RERUN_FILE
     if Path(results).resolve() == Path(against).resolve():

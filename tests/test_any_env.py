@@ -14,7 +14,7 @@ from reproduce.analysis import metrics
 from reproduce.analysis.env_curves import draw_all
 from reproduce.cli import main
 from reproduce.run import env_run
-from reproduce.run.runlog import load_learn, load_run
+from reproduce.store.runfolder import load_learn, load_run
 
 SPREAD = "mpe2.simple_spread_v3:parallel_env"
 SPEAKER = "mpe2.simple_speaker_listener_v4:parallel_env"
@@ -53,7 +53,7 @@ def test_continuous_run_folder_is_a_run_the_analysis_reads(spread):
                                        "version": "1.1.1"}  # fmt: skip
     run = load_run(folder)
     assert run.returns.shape == (300, 2) and run.agent_names == ["agent_0", "agent_1"]
-    assert run.teams == ["interference"] * 2  # runlog.teams_of: not a chaser
+    assert run.teams == ["interference"] * 2  # store.runfolder.teams_of: not a chaser
     curves = {k: metrics.window_means(v, 50) for k, v in metrics.team_curves(run).items()}
     assert curves["overall"].shape == (6,) and np.isfinite(curves["overall"]).all()
     learn = load_learn(folder)

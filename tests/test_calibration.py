@@ -10,7 +10,7 @@ from paper_env import make_config
 from reproduce.analysis.metrics import team_curves
 from reproduce.run import calibration as cal
 from reproduce.run.envelope import envelope, hull_distance
-from reproduce.run.runlog import RunLog
+from reproduce.store.runfolder import RunLog
 
 
 def test_loss_is_zero_at_the_papers_point_and_scaled_by_its_size():

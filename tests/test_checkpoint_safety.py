@@ -13,9 +13,10 @@ import pytest
 import torch
 
 from reproduce.cli import main
+from reproduce.run.checkpoint import load_checkpoint
 from reproduce.run.config import ExperimentConfig, quick
-from reproduce.run.runlog import load_checkpoint
-from reproduce.run.train import run_folder, train
+from reproduce.run.train import train
+from reproduce.store.runfolder import run_folder
 
 FILES = ("returns.npz", "learn.npz", "eval.json", "policy_final.pt", "policy_mid.pt")
 
@@ -85,7 +86,7 @@ def test_the_data_file_round_trips_every_rng_state_and_refuses_what_is_not_data(
     import pickle
     import random
 
-    from reproduce.run import datafile
+    from reproduce.store import datafile
 
     rng = random.Random(3)
     np.random.seed(5)  # noqa: NPY002 -- the legacy global RNG is what PARL's driver saves

@@ -11,7 +11,7 @@ import pytest
 from reproduce.cli import main
 from reproduce.run import env_run
 from reproduce.run.describe import describe_env_run, factory_parameters
-from reproduce.run.train import run_folder
+from reproduce.store.runfolder import run_folder
 from tests.test_any_env import Toy
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"

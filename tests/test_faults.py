@@ -20,10 +20,12 @@ from pathlib import Path
 import pytest
 
 from reproduce.cli import main
-from reproduce.run import runlog
+from reproduce.run import checkpoint as run_checkpoint
 from reproduce.run.check import check_folder
 from reproduce.run.config import ExperimentConfig, quick
-from reproduce.run.train import run_folder, train
+from reproduce.run.train import train
+from reproduce.store import atomic
+from reproduce.store.runfolder import run_folder
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULT_FILES = ("returns.npz", "learn.npz", "eval.json", "policy_final.pt", "policy_mid.pt")
@@ -90,7 +92,7 @@ def test_sigkill_during_an_atomic_write_loses_only_the_unfinished_part(
     if left is None:
         assert not (folder / "resume.pt").exists()
     else:
-        assert runlog.load_checkpoint(folder / "resume.pt")["episode"] == left
+        assert run_checkpoint.load_checkpoint(folder / "resume.pt")["episode"] == left
     assert main([*ARGS, "--results", str(tmp_path)]) == 0  # the same command again
     _same(clean, folder)
     assert check_folder(folder) == []
@@ -100,7 +102,7 @@ def test_a_full_disk_inside_the_atomic_writer_keeps_the_old_file_and_leaves_no_t
     tmp_path, monkeypatch, clean, capsys
 ):
     target = tmp_path / "x.json"
-    runlog.atomic_write_json(target, {"old": True})
+    atomic.atomic_write_json(target, {"old": True})
     real_mkstemp, real_fsync, last = tempfile.mkstemp, os.fsync, {}
 
     def mkstemp(*a, **k):
@@ -115,8 +117,8 @@ def test_a_full_disk_inside_the_atomic_writer_keeps_the_old_file_and_leaves_no_t
     monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
     monkeypatch.setattr(os, "fsync", fsync)
     with pytest.raises(OSError, match="No space left on device"):
-        runlog.atomic_write_json(target, {"new": True})
-    assert runlog.read_json(target) == {"old": True}
+        atomic.atomic_write_json(target, {"new": True})
+    assert atomic.read_json(target) == {"old": True}
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
     # a run whose checkpoint meets the full disk: the CLI names it, the run can go on later
     assert main([*ARGS, "--results", str(tmp_path / "r")]) == 2
@@ -133,7 +135,7 @@ def test_a_run_folder_deleted_while_its_run_trains_is_not_recreated_without_its_
 ):
     import shutil
 
-    real = runlog.RunState.checkpoint
+    real = run_checkpoint.RunState.checkpoint
     folder = run_folder(tmp_path, _cfg())
 
     def checkpoint(self, where, agent, env):
@@ -141,7 +143,7 @@ def test_a_run_folder_deleted_while_its_run_trains_is_not_recreated_without_its_
             shutil.rmtree(where)  # someone removes the folder between two checkpoints
         return real(self, where, agent, env)
 
-    monkeypatch.setattr(runlog.RunState, "checkpoint", checkpoint)
+    monkeypatch.setattr(run_checkpoint.RunState, "checkpoint", checkpoint)
     assert main([*ARGS, "--results", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "was deleted or moved while the run trained" in err and str(folder) in err

@@ -15,8 +15,9 @@ import pytest
 
 from reproduce.cli import main
 from reproduce.run.config import ExperimentConfig, quick
-from reproduce.run.runlog import RunBusy, run_lock
-from reproduce.run.train import run_folder, train
+from reproduce.run.train import train
+from reproduce.store.lock import RunBusy, run_lock
+from reproduce.store.runfolder import run_folder
 
 ray = pytest.importorskip("ray")
 

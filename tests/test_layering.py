@@ -179,20 +179,20 @@ def test_the_circle_check_finds_a_circle_through_a_function(tmp_path):
 
 
 def test_the_checkout_is_defined_once_and_every_user_takes_it_from_there():
-    """``CHECKOUT`` is ``reproduce/run/identity.py``'s alone: files move to other depths,
+    """``CHECKOUT`` is ``reproduce/store/identity.py``'s alone: files move to other depths,
     and a second ``parents[k]`` would go stale silently. Every module that names it gets
     the same folder."""
     import importlib
 
-    from reproduce.run.identity import CHECKOUT
+    from reproduce.store.identity import CHECKOUT
 
     assert CHECKOUT == ROOT
     users = []
     for name, path in _modules(ROOT).items():
         text = path.read_text()
-        if name != "reproduce.run.identity":
+        if name != "reproduce.store.identity":
             assert "parents[" not in text.replace("Path(__file__).resolve().parent ", ""), name
-        if re.search(r"\bCHECKOUT\b", text) and name != "reproduce.run.identity":
+        if re.search(r"\bCHECKOUT\b", text) and name != "reproduce.store.identity":
             users.append(name)
     assert len(users) >= 4
     for name in users:

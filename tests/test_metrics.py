@@ -23,7 +23,7 @@ from reproduce.analysis.metrics import (
     window_means,
 )
 from reproduce.paper_numbers import paper_claims, paper_table
-from reproduce.run.runlog import RunLog
+from reproduce.store.runfolder import RunLog
 
 
 # ------------------------------------------------------------------------ D21

@@ -1,7 +1,7 @@
 """No tracked file holds the absolute path of a machine that made it: a home folder or a
 checkout (a path that starts at the root folders ``work``, ``home``, ``root`` or ``Users``). A
 manifest records its command relative to the repository root
-(``reproduce/run/manifest_paths.py``); a docstring says "from the repository root"."""
+(``reproduce/store/manifest_paths.py``); a docstring says "from the repository root"."""
 
 from __future__ import annotations
 

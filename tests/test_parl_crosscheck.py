@@ -20,7 +20,7 @@ import pytest
 from reproduce.analysis.metrics import run_metrics
 from reproduce.cli import main
 from reproduce.parl_crosscheck import launcher, settings
-from reproduce.run.runlog import load_run
+from reproduce.store.runfolder import load_run
 
 ROOT = Path(__file__).resolve().parents[1]
 PARL_PY = ROOT / ".parl-venv" / "bin" / "python"
@@ -124,7 +124,8 @@ def test_another_configs_folder_is_refused(tmp_path):
 
 def test_the_driver_side_imports_no_torch():
     code = (
-        "import sys; import paper_env, reproduce.run.runlog, reproduce.parl_crosscheck.settings, "
+        "import sys; import paper_env, reproduce.store.runfolder, "
+        "reproduce.parl_crosscheck.settings, "
         "reproduce.parl_crosscheck.runfolder, reproduce.parl_crosscheck.launcher; "
         "bad = [m for m in sys.modules if m.split('.')[0] in ('torch', 'agents')]; "
         "assert not bad, bad"
@@ -260,7 +261,8 @@ def test_an_interrupted_parl_run_resumes_bit_for_bit(tmp_path):
 
 # ---------------------------------------------------------------- the report (no paddle)
 def _side(results, where, method, seeds, shift=0.0, wall=100.0):
-    from reproduce.run.runlog import atomic_write_json, save_returns
+    from reproduce.store.atomic import atomic_write_json
+    from reproduce.store.runfolder import save_returns
 
     names = ["adversary_0", "adversary_1", "adversary_2", "agent_0"]
     teams = ["detection"] * 3 + ["interference"]
@@ -298,7 +300,7 @@ def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tm
     assert "They differ in stable reward (D23) for all agents" in text
     assert {p.name for p in paths} >= {"table.md", "table.csv", "wall_times.csv", "fig_curves.png"}
     # runs beside other work (load above two) are left out of the second, quiet ratio
-    from reproduce.run.runlog import atomic_write_json
+    from reproduce.store.atomic import atomic_write_json
 
     for seed in range(10):
         m = tmp_path / "parl_crosscheck" / "runs" / "simple_tag" / "parl" / f"seed{seed}"
@@ -315,7 +317,7 @@ def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tm
 
 def _times(results, where, method, starts, ends, processor="CPU X"):
     """Give the runs of ``_side`` start and finish times (minutes after 00:00) and a CPU."""
-    from reproduce.run.runlog import atomic_write_json
+    from reproduce.store.atomic import atomic_write_json
 
     for seed, (start, end) in enumerate(zip(starts, ends, strict=True)):
         m = results / where / "runs" / "simple_tag" / method / f"seed{seed}" / "manifest.json"

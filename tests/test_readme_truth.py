@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 
 from reproduce.cli import build_parser
-from reproduce.run.runlog import is_finished
+from reproduce.store.runfolder import is_finished
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -97,7 +97,7 @@ def test_calibration_screen_and_selection_are_stated_as_committed():
 def test_the_own_environment_run_is_described_as_committed():
     """README's "On your own environment" quotes the committed run's curve."""
     from reproduce.analysis import metrics
-    from reproduce.run.runlog import load_run
+    from reproduce.store.runfolder import load_run
 
     run = load_run(RESULTS / "env_runs/mpe2.simple_spread_v3.parallel_env/maddpg/seed0")
     means = metrics.window_means(metrics.team_curves(run)["overall"], 1000)
@@ -148,7 +148,7 @@ def test_the_measured_rerun_cuts_at_the_first_learn_round_of_learn_npz():
     the bit-identical episodes before it are those of the committed and rerun returns."""
     import numpy as np
 
-    from reproduce.run.runlog import load_learn
+    from reproduce.store.runfolder import load_learn
 
     text = " ".join(REPRO.split())
     m = re.search(r"In the ([\d,]+) episodes played before the first learn round \(episodes "

@@ -18,7 +18,8 @@ import torch
 from reproduce.cli import main, main_all
 from reproduce.commands import resolve
 from reproduce.run.config import ExperimentConfig, explain, quick
-from reproduce.run.train import RunConflict, run_folder, train
+from reproduce.run.train import RunConflict, train
+from reproduce.store.runfolder import run_folder
 
 pytestmark = pytest.mark.slow
 
@@ -86,7 +87,7 @@ def test_mid_training_policy_is_not_the_final_one(quick_results):
 
 
 def test_learn_log_has_per_team_columns(quick_results):
-    from reproduce.run.runlog import load_learn
+    from reproduce.store.runfolder import load_learn
 
     for m in (quick_results / "runs").glob("*/*/seed*/manifest.json"):
         log = load_learn(m.parent)

@@ -19,10 +19,10 @@ import torch
 from reproduce.analysis import rerun_compare
 from reproduce.cli import main
 from reproduce.run.config import ExperimentConfig, quick
-from reproduce.run.manifest_paths import relative_command, rewrite
-from reproduce.run.runlog import atomic_save_npz, read_json
 from reproduce.run.train import train
 from reproduce.run.verify_run import compare_returns
+from reproduce.store.atomic import atomic_save_npz, read_json
+from reproduce.store.manifest_paths import relative_command, rewrite
 
 ROOT = Path(__file__).resolve().parents[1]
 

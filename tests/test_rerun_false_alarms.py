@@ -17,7 +17,7 @@ from scipy.stats import binom
 
 from reproduce.analysis import rerun_compare as rc
 from reproduce.analysis import stats
-from reproduce.run.runlog import is_finished, load_run
+from reproduce.store.runfolder import is_finished, load_run
 
 ROOT = Path(__file__).resolve().parents[1]
 READINGS = {

@@ -13,7 +13,7 @@ import pytest
 
 from reproduce.cli import main
 from reproduce.run.check import check, check_folder
-from reproduce.run.runlog import atomic_save_npz
+from reproduce.store.atomic import atomic_save_npz
 
 ROOT = Path(__file__).resolve().parents[1]
 GROUP = Path("runs") / "tracking" / "maddpg"

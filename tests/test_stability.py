@@ -37,7 +37,7 @@ def test_default_rule_is_d22_on_random_curves():
 
 def test_seed_metrics_with_the_default_rule_equal_the_committed_path(tmp_path):
     root = write_runs(tmp_path / "runs", BETTER, seeds=range(3))
-    from reproduce.run.runlog import finished_runs
+    from reproduce.store.runfolder import finished_runs
 
     runs = finished_runs(root)
     pd.testing.assert_frame_equal(seed_metrics(runs), seed_metrics(runs, rule=D22))

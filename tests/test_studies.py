@@ -12,7 +12,7 @@ import pytest
 from reproduce.cli import main
 from reproduce.run import benchmark, robustness
 from reproduce.run import calibration as cal
-from reproduce.run.runlog import teams_of
+from reproduce.store.runfolder import teams_of
 
 ENV = {"half_extent": 0.5, "arena_scaling": "layout", "collision_bonus": 5.0}
 

@@ -16,7 +16,8 @@ import pytest
 from reproduce.analysis import metrics, tables
 from reproduce.analysis.report import make_all
 from reproduce.paper_numbers import PAPER_DIR
-from reproduce.run.runlog import RunLog, atomic_write_json, save_returns
+from reproduce.store.atomic import atomic_write_json
+from reproduce.store.runfolder import RunLog, save_returns
 
 WINDOW, EPISODES, SEEDS = 100, 5000, 10
 N_AGENTS = {"prediction": (4, 4), "tracking": (4, 3)}  # (detectors, interference agents)

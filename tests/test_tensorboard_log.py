@@ -12,8 +12,8 @@ from reproduce.analysis import metrics
 from reproduce.cli import main
 from reproduce.run import tensorboard_log
 from reproduce.run.config import ExperimentConfig, quick
-from reproduce.run.runlog import load_learn, load_run
 from reproduce.run.train import train
+from reproduce.store.runfolder import load_learn, load_run
 
 TRAIN = ["train", "--experiment", "prediction", "--method", "mptnce", "--seed", "1", "--quick"]
 RUN = ("runs", "prediction", "mptnce", "seed1")

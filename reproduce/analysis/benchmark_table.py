@@ -13,7 +13,8 @@ import pandas as pd
 
 from ..protocol import EXPERIMENTS
 from ..run.benchmark import SCENES, plan, root
-from ..run.runlog import RunLog, atomic_write_bytes, finished_run, finished_runs
+from ..store.atomic import atomic_write_bytes
+from ..store.runfolder import RunLog, finished_run, finished_runs
 from . import metrics, stats
 from .tables import (
     METHOD_LABEL,
@@ -179,7 +180,7 @@ def paper_scene_runs(results: Path) -> dict[str, list[RunLog]]:
 def plan_runs(results: Path, **plan_args) -> tuple[list[RunLog], Path]:
     """The finished runs of ``plan(results, **plan_args)`` (config hashes checked) and the
     folder the plan trains into (``benchmark/`` or, for ``--quick``, ``benchmark/quick/``)."""
-    from ..run.train import run_folder
+    from ..store.runfolder import run_folder
 
     runs, out = [], root(results)
     for cfg, where in plan(results, **plan_args):

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..run import calibration as cal
-from ..run.runlog import finished_runs
+from ..store.runfolder import finished_runs
 from .tables import compute_tables
 
 ROWS = (

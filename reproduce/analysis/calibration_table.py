@@ -17,7 +17,8 @@ import pandas as pd
 from ..paper_numbers import paper_table
 from ..protocol import EPISODES
 from ..run import calibration as cal
-from ..run.runlog import atomic_write_bytes, atomic_write_json, finished_runs
+from ..store.atomic import atomic_write_bytes, atomic_write_json
+from ..store.runfolder import finished_runs
 from . import metrics, stats
 
 HELD_OUT_EPISODES = 5000

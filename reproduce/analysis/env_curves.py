@@ -17,7 +17,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..run.env_run import FOLDER, prefix_of
-from ..run.runlog import load_run, read_json
+from ..store.runfolder import load_run, read_config
 from . import metrics
 
 
@@ -25,7 +25,7 @@ def run_curves(folder: Path) -> tuple[int, dict[str, np.ndarray]]:
     """(window, name -> window means) of one run: ``overall`` and one per prefix (none
     where a single prefix covers every agent: it is the overall curve)."""
     run = load_run(folder)
-    window = int(read_json(Path(folder) / "config.json")["window"])
+    window = int(read_config(Path(folder))["window"])
     returns = np.asarray(run.returns, dtype=np.float64)
     prefixes = np.array([prefix_of(n) for n in run.agent_names])
     curves = {"overall": returns.sum(1)}

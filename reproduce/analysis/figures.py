@@ -24,7 +24,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..paper_numbers import PAPER_DIR, paper_table
-from ..run.runlog import RunLog
+from ..store.runfolder import RunLog
 from . import metrics
 from .tables import FIGURE_NAMES, METHOD_LABEL, METHODS, compute_tables, method_curves
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..run.runlog import RunLog, read_json
+from ..store.runfolder import RunLog, read_manifest
 
 COLUMNS = [
     "experiment",
@@ -40,7 +40,7 @@ def run_table(runs: Sequence[RunLog]) -> pd.DataFrame:
     for run in runs:
         if run.folder is None or not (Path(run.folder) / "manifest.json").exists():
             continue
-        m = read_json(Path(run.folder) / "manifest.json")
+        m = read_manifest(Path(run.folder))
         hw = m.get("hardware", {})
         rows.append(
             {

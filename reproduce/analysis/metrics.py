@@ -13,7 +13,6 @@ Pure numpy (and ``scipy.stats.beta``); no randomness.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from decimal import ROUND_HALF_UP, Decimal
@@ -24,7 +23,7 @@ import numpy as np
 from scipy.stats import beta
 
 from ..protocol import PAPER_SCENES, WINDOW
-from ..run.runlog import TEAMS, RunLog
+from ..store.runfolder import TEAMS, RunLog, read_config
 
 CURVES = ("overall", "detection", "interference")
 """Figure 5/9 panels (a), (b), (c) and the ``Curves`` column of Tables 4 and 5."""
@@ -159,7 +158,7 @@ def run_window(run: RunLog, default: int = DEFAULT_WINDOW) -> int:
 def _run_config(run: RunLog) -> dict[str, Any]:
     if run.folder is None or not (Path(run.folder) / "config.json").exists():
         return {}
-    return json.loads((Path(run.folder) / "config.json").read_text())
+    return read_config(Path(run.folder))
 
 
 def run_metrics(run: RunLog, window: int | None = None) -> dict[str, dict[str, Any]]:

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..run.runlog import RunLog, atomic_write_bytes, finished_runs, read_json
+from ..store.atomic import atomic_write_bytes
+from ..store.runfolder import RunLog, finished_runs, read_manifest
 from . import metrics, stats
 from .figures import _save
 from .tables import _csv_bytes, _md_table
@@ -53,6 +54,7 @@ RULES = (
 )
 """The rule, with ``{timing}`` (``rule_timing``) and ``{spread}`` (``spread``) filled in
 from the runs."""
+
 RULE_COMMIT = ("9098fd5", "2026-12-17T05:01:12Z")
 """The commit that added ``RULES`` and its commit time in UTC (``git log``; a test checks
 both against the history where it is at hand)."""
@@ -149,7 +151,7 @@ def wall_times(by_side: dict[str, list[RunLog]]) -> pd.DataFrame:
     rows = []
     for side, runs in by_side.items():
         for run in runs:
-            m = read_json(Path(run.folder) / "manifest.json")
+            m = read_manifest(Path(run.folder))
             hw = m.get("hardware", {})
             rows.append({
                 "side": side, "seed": int(run.seed), "wall_time_s": m.get("wall_time_s"),
@@ -172,7 +174,7 @@ def _seeds(seeds: list[int]) -> str:
 
 
 def _times(run: RunLog) -> tuple[str | None, str | None]:
-    m = read_json(Path(run.folder) / "manifest.json")
+    m = read_manifest(Path(run.folder))
     return m.get("started_utc"), m.get("finished_utc")
 
 
@@ -246,7 +248,7 @@ def machines(walls: pd.DataFrame, by_side: dict[str, list[RunLog]]) -> str:
         runs = by_side.get(side, [])
         if not runs:
             continue
-        hw = [read_json(Path(r.folder) / "manifest.json").get("hardware", {}) for r in runs]
+        hw = [read_manifest(Path(r.folder)).get("hardware", {}) for r in runs]
         cpu = sorted({str(h.get("processor", "CPU not recorded")) for h in hw})
         cpus = sorted({int(h["cpus"]) for h in hw if h.get("cpus")})
         starts = walls[walls["side"] == side]["started_utc"]

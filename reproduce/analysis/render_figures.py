@@ -22,8 +22,8 @@ from paper_env.render import render_frame
 from paper_env.scenarios.paper import BLACK, BLUE, GRAY, PURPLE, RED
 
 from ..run.config import ExperimentConfig
-from ..run.runlog import finished_runs, read_json
 from ..run.train import load_policy
+from ..store.runfolder import finished_runs, read_config
 
 SCENE_SEED = 2022
 
@@ -114,7 +114,7 @@ def _policy_run(results: Path, experiment: str):
             "regenerate them"
         )
     run = have[0]
-    stored = read_json(run.folder / "config.json")
+    stored = read_config(run.folder)
     stored.pop("config_hash", None)
     return run, ExperimentConfig.from_dict(stored)
 

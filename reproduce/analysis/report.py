@@ -16,7 +16,8 @@ import pandas as pd
 
 from ..paper_numbers import PAPER_DIR, paper_claims
 from ..protocol import EPISODES, PAPER_SCENES
-from ..run.runlog import RunLog, atomic_write_bytes, finished_runs, read_json
+from ..store.atomic import atomic_write_bytes
+from ..store.runfolder import RunLog, finished_runs, read_config, read_manifest
 from . import metrics
 from .calibrated_report import calibrated_tables, calibration_sections
 from .figures import write_figures
@@ -49,8 +50,8 @@ def _run_info(run: RunLog) -> dict[str, Any]:
     info["window"] = metrics.run_window(run)
     if run.folder is not None:
         folder = Path(run.folder)
-        cfg = read_json(folder / "config.json") if (folder / "config.json").exists() else {}
-        man = read_json(folder / "manifest.json") if (folder / "manifest.json").exists() else {}
+        cfg = read_config(folder) if (folder / "config.json").exists() else {}
+        man = read_manifest(folder) if (folder / "manifest.json").exists() else {}
         command = json.dumps(man.get("command", ""))
         info["quick"] = bool(cfg.get("quick")) or "--quick" in command
     return info

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..run.runlog import RunLog, finished_by_hash, is_finished, load_run, read_json
+from ..store.runfolder import RunLog, finished_by_hash, is_finished, load_run, read_manifest
 from . import metrics, stats
 from .tables import _md_table
 
@@ -230,7 +230,7 @@ def machines(pairs: Sequence[tuple[Path, Path]]) -> list[str]:
     runs record."""
     out = []
     for side, folders in (("rerun", [r for r, _ in pairs]), ("committed", [c for _, c in pairs])):
-        hws = [read_json(Path(f) / "manifest.json").get("hardware", {}) for f in folders]
+        hws = [read_manifest(Path(f)).get("hardware", {}) for f in folders]
         cpus = sorted({str(h.get("processor") or "?") for h in hws})
         caps = sorted(
             {str(h.get("cpu_capability") or "not recorded (older manifest)") for h in hws}

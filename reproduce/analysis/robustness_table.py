@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from ..run.robustness import BY_NAME, EXPERIMENTS, NAMES, READINGS, SEEDS, reading_runs, root
-from ..run.runlog import atomic_write_bytes
+from ..store.atomic import atomic_write_bytes
 from .calibrated_report import ROWS
 from .figures import _save
 from .tables import VERDICTS, _csv_bytes, _md_table, prediction_table, seed_metrics, table4, table5

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from ..paper_numbers import PAPER_DIR, paper_table
-from ..run.runlog import RunLog, finished_runs
+from ..store.runfolder import RunLog, finished_runs
 from .stability import D22, RunMetricsMemo, StabilityRule, by_name, grid
 from .tables import seed_metrics
 

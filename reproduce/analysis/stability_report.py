@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 
 from ..paper_numbers import PAPER_DIR, paper_table
-from ..run.runlog import RunLog, atomic_write_bytes
+from ..store.atomic import atomic_write_bytes
+from ..store.runfolder import RunLog
 from . import metrics
 from .stability import RunMetricsMemo, StabilityRule, grid
 from .stability_fit import ROWS, SCENE_READINGS, TOLERANCE, fit_table, scene_runs, selection

@@ -19,7 +19,8 @@ import pandas as pd
 
 from ..paper_numbers import PAPER_DIR, PaperRow, paper_table
 from ..protocol import EXPERIMENTS, FINAL_SCENES, PAPER_SCENES
-from ..run.runlog import RunLog, atomic_write_bytes
+from ..store.atomic import atomic_write_bytes
+from ..store.runfolder import RunLog
 from . import metrics, stats
 from .manifests import run_table
 from .stability import StabilityRule, stable_time

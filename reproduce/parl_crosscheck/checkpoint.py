@@ -3,8 +3,8 @@
 The driver writes it every ``checkpoint_every`` episodes (``settings.checkpoint_every``), at
 an episode's end: the driver resets the env every episode, so there the env's state is
 its RNG alone. One data-only file of numpy arrays and plain values
-(``reproduce/run/datafile.py``: an npz loaded without pickle, so resuming a downloaded or
-shared folder cannot run code), written atomically (``runlog.atomic_write_bytes``), holds
+(``reproduce/store/datafile.py``: an npz loaded without pickle, so resuming a downloaded or
+shared folder cannot run code), written atomically (``store.atomic.atomic_write_bytes``), holds
 
 - per agent: the weights of ``alg.model`` and ``alg.target_model``, the state of
   ``alg.actor_optimizer`` and ``alg.critic_optimizer`` (Adam's moments and beta powers, keyed
@@ -34,8 +34,8 @@ import numpy as np
 import paddle
 from paddle.base import core
 
-from ..run import datafile
-from ..run.runlog import atomic_write_bytes
+from ..store import datafile
+from ..store.atomic import atomic_write_bytes
 from .runfolder import LEGACY_RESUME, RESUME
 
 FORMAT = 1

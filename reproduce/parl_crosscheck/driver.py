@@ -47,7 +47,7 @@ from gymnasium import spaces  # noqa: E402
 
 from paper_env import SceneParallelEnv  # noqa: E402
 
-from ..run.runlog import run_lock  # noqa: E402
+from ..store.lock import run_lock  # noqa: E402
 from . import checkpoint, runfolder, settings  # noqa: E402
 from .agent import MAAgent  # noqa: E402
 from .model import MAModel  # noqa: E402

@@ -10,14 +10,14 @@ control in the main venv instead: our MADDPG in PARL's update order
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from ..run.identity import CHECKOUT
+from ..store.identity import CHECKOUT
+from ..store.runfolder import read_manifest
 from . import settings
 
 VENV = CHECKOUT / ".parl-venv"
@@ -97,7 +97,7 @@ def status(results: Path, seeds, sets: list[str]) -> int:
         extra = ""
         if state == "finished":
             done += 1
-            m = json.loads((folder / "manifest.json").read_text())
+            m = read_manifest(folder)
             extra = f" ({m['wall_time_s']} s, {m['learn_rounds']} learn rounds)"
         print(f"{settings.EXPERIMENT}/{settings.FOLDER_METHOD}/seed{seed}: {state}{extra}")
     print(f"{done}/{len(seeds)} finished under {settings.root(results)}")

@@ -1,6 +1,6 @@
-"""The PARL run's folder in our run format (``reproduce/run/runlog.py``): ``config.json``,
+"""The PARL run's folder in our run format (``reproduce/store/runfolder.py``): ``config.json``,
 ``returns.npz``, ``manifest.json``, and while it trains ``resume.npz`` (``checkpoint.py``),
-each written atomically with runlog's torch-free helpers. The manifest's provenance
+each written atomically with the run store's torch-free helpers. The manifest's provenance
 follows ``reproduce/run/train.py``'s (commit and dirty flag of the checkout without
 ``results/``, versions, hardware), without importing torch."""
 
@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..run.identity import CHECKOUT, code_identity, cpu_model
-from ..run.runlog import atomic_write_json, save_returns, teams_of
+from ..store.atomic import atomic_write_json
+from ..store.identity import CHECKOUT, code_identity, cpu_model
+from ..store.runfolder import save_returns, teams_of
 
 RESUME = "resume.npz"
 LEGACY_RESUME = "resume.pkl"

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..overrides import parse_set  # noqa: F401  (the launcher and driver use settings.parse_set)
+from ..store.runfolder import folder_state, read_config
 
 METHOD = "parl_maddpg"
 EXPERIMENT = "simple_tag"
@@ -141,15 +142,15 @@ def read_state(folder: Path, cfg: dict) -> str:
     """``finished``, ``unfinished`` (a config, no finished manifest: the driver resumes it
     from its ``resume.npz``, or restarts it from scratch where it has none), ``missing``;
     raises ``ValueError`` if the folder holds another config's run."""
-    cfg_path, manifest = Path(folder) / "config.json", Path(folder) / "manifest.json"
-    if not cfg_path.exists():
+    state = folder_state(folder, cfg["config_hash"], resume="resume.npz")
+    if state == "missing":
         return "missing"
-    stored = json.loads(cfg_path.read_text()).get("config_hash")
-    if stored != cfg["config_hash"]:
+    if state == "other":
+        stored = read_config(Path(folder)).get("config_hash")
         raise ValueError(
             f"{folder} holds a run with config {stored}, not {cfg['config_hash']}; move it "
             "away or choose another --results folder (finished runs are never overwritten)"
         )
-    if manifest.exists() and json.loads(manifest.read_text()).get("status") == "finished":
+    if state == "finished":
         return "finished"
     return "unfinished"

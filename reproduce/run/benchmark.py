@@ -9,7 +9,7 @@ verdict rules are the paper scenes': stable reward (D23) and stable training tim
 of window-mean curves (D21), 95% bootstrap intervals across seeds, and the direction
 rule of ``tables.direction`` (there is no paper claim to reproduce). The two teams are
 the chasers (MPE's adversaries, in the ``detection`` column) and the chased (MPE's good
-agents, in ``interference``), as ``runlog.teams_of`` assigns them.
+agents, in ``interference``), as ``store.runfolder.teams_of`` assigns them.
 """
 
 from __future__ import annotations

@@ -8,8 +8,8 @@ import heapq
 import os
 from pathlib import Path
 
-from .identity import CHECKOUT
-from .runlog import finished_by_hash, read_json
+from ..store.identity import CHECKOUT
+from ..store.runfolder import finished_by_hash, read_manifest
 
 REFERENCE = CHECKOUT / "results"
 """The committed runs whose wall times the estimate uses (absent in an installed package:
@@ -29,7 +29,7 @@ def committed_times(reference: Path = REFERENCE) -> dict[str, tuple[float, str]]
     but for its ``reruns/`` (retrained under other kernels, some emulated, so slower)."""
     out: dict[str, tuple[float, str]] = {}
     for h, folder in finished_by_hash(reference, skip_reruns=True).items():
-        m = read_json(folder / "manifest.json")
+        m = read_manifest(folder)
         if m.get("wall_time_s"):
             cpu = str(m.get("hardware", {}).get("processor") or "an unrecorded CPU")
             out[h] = (float(m["wall_time_s"]), cpu)

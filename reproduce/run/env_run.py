@@ -12,7 +12,7 @@ budget, windows, evaluations and checkpoints). The env is wrapped by ``any_env.p
 A run lives in ``<results>/env_runs/<MODULE>.<FACTORY>[@<env kwargs>]/<method>/seed<k>/``
 (``env_label``: ``@N=4,continuous_actions=true`` where ``--set env.KEY=VALUE`` gave any,
 so runs under other keyword arguments never share a folder) with the files of a paper
-run (``runlog.py``): config and hash, manifest (plus ``env_package``: the env module's
+run (``store/runfolder.py``): config and hash, manifest (plus ``env_package``: the env module's
 distribution and version), ``returns.npz``, ``learn.npz``, ``eval.json``, the actors at
 mid-training and at the end, the final learner; it checkpoints, resumes bit for bit, is
 skipped when finished and refused under another config, as ``train.py``'s runs.
@@ -20,7 +20,7 @@ skipped when finished and refused under another config, as ``train.py``'s runs.
 paper protocol's launcher, ``reproduce status --env`` reports it, ``reproduce config
 --describe --env`` lists the fields of ``EnvRunConfig`` and the factory's arguments.
 
-Teams. ``returns.npz``'s ``teams`` follow ``runlog.teams_of`` (agents named ``adversary*``
+Teams. ``returns.npz``'s ``teams`` follow ``store.runfolder.teams_of`` (agents named ``adversary*``
 / ``leadadversary*`` / ``detector*`` are ``detection``, all others ``interference``), so
 ``reproduce.analysis`` reads these runs as it reads the paper's; the curves of an env's own
 teams are one per agent-name prefix (the name without a trailing ``_<k>``: ``agent_0`` ->
@@ -49,12 +49,14 @@ from pydantic.dataclasses import dataclass
 from agents.config import CONFIG, Count, MADDPGConfig, MPTNCEConfig, PositiveCount
 
 from ..protocol import EPISODES, FINAL_SCENES, METHODS, WINDOW
+from ..store.lock import run_lock
+from ..store.runfolder import TEAMS, teams_of
 from . import tensorboard_log
 from .any_env import SPEC, ParallelVectorEnv
+from .checkpoint import RunState
 from .config import _merge
 from .evaluate import EVAL_SEED_OFFSET
 from .loop import env_actions
-from .runlog import TEAMS, RunState, run_lock, teams_of
 from .train import LEARN_COLUMNS, _finish, make_agent, prepare, provenance, run_loop
 
 FOLDER = "env_runs"

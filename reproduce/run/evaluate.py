@@ -18,8 +18,8 @@ import numpy as np
 from paper_env import VectorEnv
 
 from ..protocol import PAPER_SCENES
+from ..store.runfolder import teams_of
 from .loop import env_actions
-from .runlog import teams_of
 
 Policy = Callable[[list[np.ndarray]], np.ndarray]
 """Maps one ``[W, obs_dim_i]`` array per agent to actions ``[W, A, act_dim]`` (padded

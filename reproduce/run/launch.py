@@ -10,9 +10,9 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
+from ..store.runfolder import read_manifest
 from . import cost
 from .process import check_device
-from .runlog import is_finished, read_json
 from .worker import call, pool_worker_init, stop_pool, train_one
 
 
@@ -28,7 +28,8 @@ def run_all(
     one Ray task per run (``launcher="ray"``, ``reproduce/run/launch_ray.py``). A plan item is
     a config (trained under ``results``) or a ``(config, results_root)`` pair. A run that
     another driver is training (its folder's lock is held) is skipped, not failed."""
-    from .train import prepare, run_folder
+    from ..store.runfolder import run_folder
+    from .train import prepare
 
     items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
     if launcher == "local":  # under Ray the workers check the GPU Ray gives them
@@ -84,8 +85,8 @@ class Progress:
         self.running += n
 
     def finished(self, cfg, root, error: Exception | None) -> None:
-        from .runlog import RunBusy
-        from .train import run_folder
+        from ..store.lock import RunBusy
+        from ..store.runfolder import run_folder
 
         folder = run_folder(root, cfg)
         self.done += 1
@@ -120,20 +121,20 @@ BUSY_EXIT = 3
 
 
 def status(plan: list, results: Path) -> int:
-    from .train import run_folder
+    from ..store.runfolder import folder_state, run_folder
 
     done, partial, missing, walls, conflicts = [], [], [], [], []
     for item in plan:
         cfg, root = item if isinstance(item, tuple) else (item, Path(results))
         folder = run_folder(root, cfg)
         label = "/".join(folder.parts[-3:])  # <experiment or env folder>/<method>/seed<k>
-        stored = folder / "config.json"
-        if stored.exists() and read_json(stored).get("config_hash") != cfg.hash():
+        state = folder_state(folder, cfg.hash())
+        if state == "other":
             conflicts.append(label)
-        elif is_finished(folder):
+        elif state == "finished":
             done.append(label)
-            walls.append(read_json(folder / "manifest.json").get("wall_time_s", 0.0))
-        elif (folder / "resume.pt").exists():
+            walls.append(read_manifest(folder).get("wall_time_s", 0.0))
+        elif state == "resume":
             partial.append(label)
         else:
             missing.append(label)

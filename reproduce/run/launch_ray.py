@@ -7,7 +7,7 @@ mounted bucket): the code reaches the workers through Ray's runtime environment
 and files live in its run folder. A worker killed mid-run is retried by Ray (up to
 ``MAX_RETRIES`` times) and the run resumes from its last checkpoint; a driver started
 again skips finished runs and resumes the others; a run another driver is training is
-skipped (``runlog.run_lock``).
+skipped (``store.lock.run_lock``).
 """
 
 from __future__ import annotations

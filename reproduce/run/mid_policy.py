@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..store.runfolder import is_finished, read_config
+from .checkpoint import load_checkpoint
 from .config import ExperimentConfig
-from .runlog import is_finished, load_checkpoint, read_json
 
 
 def _config(folder: Path) -> ExperimentConfig:
-    stored = read_json(folder / "config.json")
+    stored = read_config(folder)
     want = stored.pop("config_hash", None)
     cfg = ExperimentConfig.from_dict(stored)
     if cfg.hash() != want:
@@ -31,8 +32,9 @@ def _config(folder: Path) -> ExperimentConfig:
 def regenerate(folder: Path) -> str:
     """Retrain ``folder``'s run to its half-way episode in a scratch folder, check the
     returns, and install the half-way ``policy_mid.pt``; returns a one-line report."""
+    from ..store.runfolder import run_folder
     from .process import init_worker
-    from .train import _half, run_folder, train
+    from .train import _half, train
 
     init_worker()
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .runlog import RunLog, finished_run
+from ..store.runfolder import RunLog, finished_run
 
 SEEDS = (0, 1, 2, 3, 4)
 EXPERIMENTS = ("prediction", "tracking")
@@ -130,7 +130,7 @@ def reading_runs(
 ) -> list[RunLog]:
     """The finished runs a reading's verdicts rest on: its MPT-NCE runs and its MADDPG
     baseline, ``seeds`` only (so every column rests on the same seeds)."""
-    from .train import run_folder
+    from ..store.runfolder import run_folder
 
     out = []
     for e in EXPERIMENTS:

@@ -1,6 +1,6 @@
 """One training run, read like the paper's Table 2: act, store, learn, repeat for N episodes.
 
-A run lives in ``<results>/runs/<experiment>/<method>/seed<k>/`` (``reproduce/run/runlog.py``).
+A run lives in ``<results>/runs/<experiment>/<method>/seed<k>/`` (``reproduce/store/runfolder.py``).
 It checkpoints every ``checkpoint_every`` episodes (``resume.pt``: learner, replay, RNG
 states, returns so far) and resumes from there after a crash or an interrupt, bit for
 bit. A finished run is skipped when asked again with the same config, and refused (never
@@ -23,35 +23,20 @@ import torch
 from agents import MultiAgent
 from paper_env import VectorEnv
 
+from ..store.atomic import atomic_save_npz, atomic_write_bytes, atomic_write_json
+from ..store.identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, cpu_model
+from ..store.lock import require_folder, run_lock
+from ..store.manifest_paths import relative_command
+from ..store.runfolder import TEAMS, folder_state, read_config, run_folder, save_returns, teams_of
 from . import tensorboard_log
+from .checkpoint import RunState
 from .config import ExperimentConfig
 from .evaluate import evaluate
-from .identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, cpu_model
 from .loop import run_episode
-from .manifest_paths import relative_command
-from .runlog import (
-    TEAMS,
-    RunState,
-    atomic_save_npz,
-    atomic_write_bytes,
-    atomic_write_json,
-    is_finished,
-    read_json,
-    require_folder,
-    run_lock,
-    save_returns,
-    teams_of,
-)
 
 
 class RunConflict(RuntimeError):
     """A run folder holds a different config than the one asked for."""
-
-
-def run_folder(results: Path, cfg: ExperimentConfig) -> Path:
-    if not isinstance(cfg, ExperimentConfig):  # an --env run's (reproduce/run/env_run.py)
-        return cfg.run_folder(results)
-    return Path(results) / "runs" / cfg.experiment / cfg.method / f"seed{cfg.seed}"
 
 
 def make_agent(
@@ -65,20 +50,18 @@ def make_agent(
 def prepare(folder: Path, cfg: ExperimentConfig, create: bool = True) -> str:
     """Check (and with ``create``, set up) the run folder; returns ``new``, ``resume`` or
     ``finished``. Raises ``RunConflict`` if the folder holds another config."""
-    cfg_path = folder / "config.json"
-    if cfg_path.exists():
-        stored = read_json(cfg_path)
-        if stored.get("config_hash") != cfg.hash():
-            raise RunConflict(
-                f"{folder} holds a run with config {stored.get('config_hash')}, not {cfg.hash()}; "
-                "move it away or choose another --results folder (finished runs are never "
-                "overwritten)"
-            )
-        if is_finished(folder):
-            return "finished"
-        return "resume" if (folder / "resume.pt").exists() else "new"
+    state = folder_state(folder, cfg.hash())
+    if state == "other":
+        stored = read_config(folder).get("config_hash")
+        raise RunConflict(
+            f"{folder} holds a run with config {stored}, not {cfg.hash()}; "
+            "move it away or choose another --results folder (finished runs are never "
+            "overwritten)"
+        )
+    if state != "missing":
+        return state
     if create:
-        atomic_write_json(cfg_path, {**cfg.to_dict(), "config_hash": cfg.hash()})
+        atomic_write_json(folder / "config.json", {**cfg.to_dict(), "config_hash": cfg.hash()})
     return "new"
 
 
@@ -271,7 +254,7 @@ def load_policy(
 _STATS = ["critic_loss", "actor_loss", "q_mean", "target_mean", "own_critic_loss"]
 LEARN_COLUMNS = ["episode"] + _STATS + [f"{s}_{team}" for team in TEAMS for s in _STATS]
 """``learn.npz`` columns. Runs trained before the per-team columns have only the first six;
-``runlog.load_learn`` reads both."""
+``store.runfolder.load_learn`` reads both."""
 
 
 def _finish(folder, cfg, agent, env, state: RunState, final: dict) -> None:

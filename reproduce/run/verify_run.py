@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from ..store.runfolder import is_finished, load_run, read_config, read_manifest
 from .config import ExperimentConfig
-from .runlog import is_finished, load_run, read_json
 
 IDENTICAL, DIFFERS = 0, 1
 """Exit codes: byte-identical, or the returns differ (2: bad input, as every verb)."""
@@ -43,7 +43,7 @@ def load_config(folder: Path) -> ExperimentConfig:
         raise ValueError(f"{folder} is not a run folder (no config.json)")
     if not is_finished(folder):
         raise ValueError(f"{folder} holds no finished run (manifest.json missing or unfinished)")
-    stored = read_json(folder / "config.json")
+    stored = read_config(folder)
     want = stored.pop("config_hash", None)
     cfg = ExperimentConfig.from_dict(stored)
     if want is not None and cfg.hash() != want:
@@ -101,7 +101,7 @@ def verify(folder: Path, episodes: int | None = None, scratch: Path | None = Non
         rerun = np.asarray(load_run(out_folder).returns)
         if scratch is None:
             out_folder = None
-    manifest = read_json(folder / "manifest.json")
+    manifest = read_manifest(folder)
     return {
         "run": str(folder),
         "rerun_folder": None if out_folder is None else str(out_folder),
@@ -122,7 +122,7 @@ def against(folder: Path, rerun: Path) -> dict:
     committed, again = np.asarray(load_run(folder).returns), np.asarray(load_run(rerun).returns)
     sides = {}
     for side, f in (("committed", folder), ("here", rerun)):
-        m = read_json(f / "manifest.json")
+        m = read_manifest(f)
         sides[side] = {k: m.get(k, {}) for k in ("hardware", "versions")}
     return {"run": str(folder), "rerun_folder": str(rerun), **compare_returns(committed, again),
             **sides, "here_is": "rerun"}  # fmt: skip

@@ -23,7 +23,7 @@ def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Pa
 def call(fn, cfg, root, flag):
     """``fn(cfg, root, flag)``, its failure returned rather than raised: one failed run
     must not take the others down."""
-    from .runlog import RunBusy
+    from ..store.lock import RunBusy
 
     try:
         fn(cfg, root, flag)

@@ -3,7 +3,7 @@
 A manifest's ``command`` tells a reader how a run was made; an absolute path in it (into
 someone's home folder or checkout) says only where that checkout was. From now on
 ``relative_command`` writes paths relative to the repository root (a path outside it keeps
-its part from the last ``results`` folder on); ``python -m reproduce.run.manifest_paths
+its part from the last ``results`` folder on); ``python -m reproduce.store.manifest_paths
 [RESULTS]`` rewrites that one field of the manifests already committed, in place, and
 changes nothing else in them.
 """

@@ -1,0 +1,121 @@
+"""``resume.pt``: an unfinished run's state (``RunState``) with its learner and its env's
+RNG, saved at each checkpoint and loaded as data only (``load_checkpoint``). The one part of
+the run folder that needs torch."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..store.atomic import atomic_write_bytes
+from ..store.lock import require_folder
+
+
+def load_checkpoint(path: Path, device="cpu") -> dict:
+    """A ``resume.pt`` as data only: ``torch.load(weights_only=True)`` admits tensors and
+    plain values (dicts, lists, numbers, strings), never an object whose unpickling runs
+    code, so a results folder shared by a cluster or downloaded cannot run code on the
+    machine that resumes from it. A file that needs more (one written before checkpoints
+    held only data, or by someone else) is refused with its path and the reason."""
+    import pickle
+
+    import torch
+
+    try:
+        ck = torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as err:
+        lines = [t.strip() for t in str(err).splitlines() if t.strip()]
+        why = [t for t in lines if "GLOBAL" in t] or lines[-1:]  # what it would import
+        reason = why[0].split("error: ", 1)[-1].split(". Please use")[0][:300] if why else ""
+        reason = reason.rstrip(".") or type(err).__name__
+        raise ValueError(
+            f"{path}: not a data-only checkpoint of this version, so it is not loaded "
+            f"(loading it could run code); reason: {reason}. Delete it to restart the run "
+            "from its first episode, or resume it with the version that wrote it if you "
+            "trust its source"
+        ) from err
+    except (RuntimeError, EOFError, AttributeError, OSError) as err:
+        raise ValueError(
+            f"{path}: damaged or truncated checkpoint ({type(err).__name__}: "
+            f"{str(err).strip()[:200]}); delete it to restart the run from its first episode"
+        ) from err
+    if not isinstance(ck, dict) or "agent" not in ck:
+        raise ValueError(f"{path}: not a resume checkpoint (no learner state); delete it to "
+                         "restart the run")  # fmt: skip
+    return ck
+
+
+@dataclass
+class RunState:
+    """Everything of an unfinished run besides the learner and the env's RNG: what
+    ``resume.pt`` holds (with those two) and what ``train`` writes at the end."""
+
+    returns: list = field(default_factory=list)
+    """Per-episode, per-agent returns so far (rows of ``[agents]``)."""
+    learn: list = field(default_factory=list)
+    """One row of ``train.LEARN_COLUMNS`` per learn round."""
+    evals: list = field(default_factory=list)
+    """The periodic evaluations so far."""
+    episode: int = 0
+    wall_s: float = 0.0
+    """Wall time of the sittings so far, each up to its last checkpoint."""
+    provenance: dict = field(default_factory=dict)
+    """The code, versions and hardware of the process that started the run."""
+    resumes: int = 0
+    """Sittings after the first."""
+
+    def checkpoint(self, folder: Path, agent, env) -> None:
+        """``resume.pt``: this state, the learner (with its replay) and the env's RNG."""
+        import io
+
+        import torch
+
+        require_folder(folder)
+
+        buf = io.BytesIO()
+        torch.save(
+            {
+                "provenance": json.loads(json.dumps(self.provenance)),  # plain str, not
+                # torch's TorchVersion (a str subclass weights_only=True would refuse)
+                "agent": agent.state_dict(),
+                "env_rng": env.rng.bit_generator.state,
+                # a tensor, not an ndarray: resume.pt loads with weights_only=True
+                "returns": torch.from_numpy(np.asarray(self.returns, dtype=np.float64)),
+                "learn": self.learn,
+                "evals": self.evals,
+                "episode": self.episode,
+                "wall_s": self.wall_s,
+                "resumes": self.resumes,
+            },
+            buf,
+        )
+        atomic_write_bytes(Path(folder) / "resume.pt", buf.getvalue())
+
+    @classmethod
+    def resume(cls, folder: Path, agent, env, n_columns: int) -> RunState:
+        """Load ``resume.pt`` into ``agent`` and ``env`` and return the state, one sitting
+        later. Learn rows of a checkpoint from before the per-team columns are padded to
+        ``n_columns`` with NaN (those rounds have no per-team values)."""
+        import torch
+
+        ck = load_checkpoint(Path(folder) / "resume.pt", agent.device)
+        agent.load_state_dict(ck["agent"])
+        env.rng.bit_generator.state = ck["env_rng"]
+        learn = [r + [float("nan")] * (n_columns - len(r)) for r in ck["learn"]]
+        provenance = ck["provenance"]
+        # each sitting's CPU kernels: a run resumed on another kind mixes two numerics
+        provenance.setdefault("resumed_cpu_capabilities", []).append(
+            torch.backends.cpu.get_cpu_capability()
+        )
+        return cls(
+            returns=list(ck["returns"].numpy()),
+            learn=learn,
+            evals=ck["evals"],
+            episode=ck["episode"],
+            wall_s=ck["wall_s"],
+            provenance=provenance,
+            resumes=ck.get("resumes", 0) + 1,
+        )
