@@ -16,16 +16,8 @@ from ..run.benchmark import SCENES, plan, root
 from ..store.atomic import atomic_write_bytes
 from ..store.runfolder import RunLog, finished_run, finished_runs
 from . import metrics, stats
-from .tables import (
-    METHOD_LABEL,
-    METHODS,
-    _csv_bytes,
-    _interval,
-    _md_table,
-    curve_bands,
-    direction,
-    seed_metrics,
-)
+from .tables import METHOD_LABEL, METHODS, curve_bands, direction, seed_metrics
+from .writers import csv_bytes, interval_text, md_table
 
 TEAM_LABEL = {"overall": "all agents", "detection": "adversaries", "interference": "good agents"}
 PAPER_TEAM_LABEL = {"overall": "all agents", "detection": "detectors",
@@ -117,10 +109,10 @@ def table_markdown(df: pd.DataFrame, is_quick: bool = False) -> str:
             n, never = int(r[f"{m}_n"]), int(r[f"{m}_unstable"])
             extra = f", {never} unstable" if never else ""
             cells.append(
-                f"{_interval(r[f'{m}_mean'], r[f'{m}_mean_lo'], r[f'{m}_mean_hi'], digits)}"
+                f"{interval_text(r[f'{m}_mean'], r[f'{m}_mean_lo'], r[f'{m}_mean_hi'], digits)}"
                 f" ({n}{extra})"
             )
-        cells.append(_interval(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
+        cells.append(interval_text(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
         cells.append("NA" if not np.isfinite(r["prob_improvement"]) else
                      f"{r['prob_improvement']:.2f}")  # fmt: skip
         cells.append(f"**{r['direction']}**")
@@ -128,7 +120,7 @@ def table_markdown(df: pd.DataFrame, is_quick: bool = False) -> str:
     smoke = ["> **SMOKE RUN (`--quick`): a check of the pipeline, not a result.**", ""]
     return "\n".join(["# Benchmark: MADDPG vs MPT-NCE on MPE's standard scenes", "",
                       *(smoke if is_quick else []), *[f"- {x}" for x in RULES], "",
-                      _md_table(header, rows)]) + "\n"  # fmt: skip
+                      md_table(header, rows)]) + "\n"  # fmt: skip
 
 
 def figure(bands: pd.DataFrame, out_dir: Path) -> list[Path]:
@@ -137,7 +129,7 @@ def figure(bands: pd.DataFrame, out_dir: Path) -> list[Path]:
     import seaborn as sns
     from matplotlib.figure import Figure
 
-    from .figures import COLORS, _save
+    from .figures import COLORS, save_figure
 
     scenes = [s for s in SCENES if (bands["experiment"] == s).any()]
     if not scenes:
@@ -161,7 +153,7 @@ def figure(bands: pd.DataFrame, out_dir: Path) -> list[Path]:
             if j == 0:
                 ax.set_ylabel("reward per episode (window mean)")
             ax.legend(fontsize=7)
-    return _save(fig, out_dir, "fig_benchmark")
+    return save_figure(fig, out_dir, "fig_benchmark")
 
 
 def paper_scene_runs(results: Path) -> dict[str, list[RunLog]]:
@@ -202,7 +194,7 @@ def write(results: Path, is_quick: bool = False, **plan_args) -> list[Path]:
     bands = curve_bands(runs, experiments=SCENES)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "table.csv", out / "table.md", out / "curve_bands.csv"]
-    atomic_write_bytes(paths[0], _csv_bytes(df))
+    atomic_write_bytes(paths[0], csv_bytes(df))
     atomic_write_bytes(paths[1], table_markdown(df, is_quick).encode())
-    atomic_write_bytes(paths[2], _csv_bytes(bands))
+    atomic_write_bytes(paths[2], csv_bytes(bands))
     return paths + figure(bands, out)

@@ -22,14 +22,14 @@ ROWS = (
 )
 
 
-def _cell(r: pd.Series) -> str:
+def verdict_cell(r: pd.Series) -> str:
     pct = float(r["our_pct"])
     if not math.isfinite(pct):
         return f"**{r['verdict']}** (NA)"
     return f"**{r['verdict']}**: {pct:.2f}% [{r['our_pct_lo']:.2f}, {r['our_pct_hi']:.2f}]"
 
 
-def _rate_cell(pr: pd.DataFrame) -> str:
+def rate_cell(pr: pd.DataFrame) -> str:
     sel = pr[(pr["method"] == "mptnce") & (pr["definition"] == "random_detector_in_box")]
     sel = sel[sel["seeds"] > 0]
     if sel.empty:
@@ -107,20 +107,22 @@ def calibration_sections(
         "",
         "| claim or row | default reading | calibrated reading |",
         "|---|---|---|",
-        f"| prediction rate > 90% (D24 default) | {_rate_cell(default['prediction_rate'])} | "
-        f"{_rate_cell(calibrated['prediction_rate'])} |",
+        f"| prediction rate > 90% (D24 default) | {rate_cell(default['prediction_rate'])} | "
+        f"{rate_cell(calibrated['prediction_rate'])} |",
     ]
     for name, e, curve, label in ROWS:
         out.append(
-            f"| {label} | {_cell(_row(default[name], e, curve))} | "
-            f"{_cell(_row(calibrated[name], e, curve))} |"
+            f"| {label} | {verdict_cell(table_row(default[name], e, curve))} | "
+            f"{verdict_cell(table_row(calibrated[name], e, curve))} |"
         )
     for name in ("table4", "table5"):
         for _, r in default[name].iterrows():
-            c = _row(calibrated[name], r["experiment"], r["curve"])
-            out.append(f"| {name} {r['experiment']} {r['curve']} | {_cell(r)} | {_cell(c)} |")
+            c = table_row(calibrated[name], r["experiment"], r["curve"])
+            out.append(
+                f"| {name} {r['experiment']} {r['curve']} | {verdict_cell(r)} | {verdict_cell(c)} |"
+            )
     return out
 
 
-def _row(df: pd.DataFrame, experiment: str, curve: str) -> pd.Series:
+def table_row(df: pd.DataFrame, experiment: str, curve: str) -> pd.Series:
     return df[(df["experiment"] == experiment) & (df["curve"] == curve)].iloc[0]

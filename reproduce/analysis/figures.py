@@ -33,7 +33,7 @@ PANEL_TITLE = {"overall": "Overall", "detection": "Detection", "interference": "
 COLORS = dict(zip(METHODS, sns.color_palette("colorblind", 2), strict=True))
 
 
-def _save(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
+def save_figure(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
@@ -97,7 +97,7 @@ def fig_curves(
             "curves, mean across seeds with 95% bootstrap band\ndashed: single seeds whose "
             "curve never became stable (D22)"
         )
-    return _save(fig, out_dir, FIGURE_NAMES[(experiment, "curves")])
+    return save_figure(fig, out_dir, FIGURE_NAMES[(experiment, "curves")])
 
 
 def fig_bars(
@@ -176,7 +176,7 @@ def fig_bars(
             f"Fig. {PAPER_FIGURE[experiment][1]} redrawn: {experiment} experiment, means "
             "across seeds with 95% bootstrap intervals; dots are seeds"
         )
-    return _save(fig, out_dir, FIGURE_NAMES[(experiment, "bars")])
+    return save_figure(fig, out_dir, FIGURE_NAMES[(experiment, "bars")])
 
 
 def write_figures(

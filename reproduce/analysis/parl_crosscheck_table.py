@@ -25,8 +25,8 @@ import pandas as pd
 from ..store.atomic import atomic_write_bytes
 from ..store.runfolder import RunLog, finished_runs, read_manifest
 from . import metrics, stats
-from .figures import _save
-from .tables import _csv_bytes, _md_table
+from .figures import save_figure
+from .writers import csv_bytes, md_table
 
 SIDES = ("ours", "parl")
 CONTROL = "ours_sequential"
@@ -287,7 +287,7 @@ def comparison_markdown(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
             f"{_f(r['std_diff'])} [{_f(r['std_diff_lo'])}, {_f(r['std_diff_hi'])}]",
             f"**{r['verdict']}**",
         ])  # fmt: skip
-    return _md_table(header, rows)
+    return md_table(header, rows)
 
 
 def verdict_sentence(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
@@ -433,7 +433,7 @@ def figure(by_side: dict[str, list[RunLog]], out_dir: Path) -> list[Path]:
         ax.set_xlabel("episode")
     axes[0].set_ylabel("return per episode (1,000-episode window mean)")
     axes[0].legend(fontsize=8)
-    return _save(fig, out_dir, "fig_curves")
+    return save_figure(fig, out_dir, "fig_curves")
 
 
 def write(results: Path) -> list[Path]:
@@ -448,13 +448,13 @@ def write(results: Path) -> list[Path]:
     )
     out = Path(results) / "parl_crosscheck"
     paths = [out / "table.csv", out / "wall_times.csv", out / "table.md"]
-    atomic_write_bytes(paths[0], _csv_bytes(df))
-    atomic_write_bytes(paths[1], _csv_bytes(walls))
+    atomic_write_bytes(paths[0], csv_bytes(df))
+    atomic_write_bytes(paths[1], csv_bytes(walls))
     atomic_write_bytes(paths[2], table_markdown(df, walls, by_side, control).encode())
     if control:
         paths.append(out / "table_control.csv")
         long = pd.concat(
             [d.assign(comparison=f"{a} - {b}") for (a, b), d in control.items()], ignore_index=True
         )
-        atomic_write_bytes(paths[-1], _csv_bytes(long[["comparison", *long.columns[:-1]]]))
+        atomic_write_bytes(paths[-1], csv_bytes(long[["comparison", *long.columns[:-1]]]))
     return paths + figure(by_side, out)

@@ -32,7 +32,7 @@ import pandas as pd
 
 from ..store.runfolder import RunLog, finished_by_hash, is_finished, load_run, read_manifest
 from . import metrics, stats
-from .tables import _md_table
+from .writers import md_table
 
 ALPHA = 0.05
 """The chance of an overall 'differs' when the rerun is a draw from the committed runs."""
@@ -298,4 +298,4 @@ def markdown(df: pd.DataFrame, rerun_root: Path, machines: Sequence[str] = ()) -
          f"**{r['verdict']}**"]
         for _, r in df.iterrows()
     ]  # fmt: skip
-    return "\n".join(head) + _md_table(header, rows)
+    return "\n".join(head) + md_table(header, rows)

@@ -13,8 +13,9 @@ import pandas as pd
 from ..run.robustness import BY_NAME, EXPERIMENTS, NAMES, READINGS, SEEDS, reading_runs, root
 from ..store.atomic import atomic_write_bytes
 from .calibrated_report import ROWS
-from .figures import _save
-from .tables import VERDICTS, _csv_bytes, _md_table, prediction_table, seed_metrics, table4, table5
+from .figures import save_figure
+from .tables import VERDICTS, prediction_table, seed_metrics, table4, table5
+from .writers import csv_bytes, md_table
 
 RATE_CLAIM = "prediction rate > 90% (D24 default)"
 
@@ -140,7 +141,7 @@ def table_markdown(
         "",
         "Finished runs per column: " + "; ".join(counts) + ".",
         "",
-        _md_table(header, rows),
+        md_table(header, rows),
     ]
     return "\n".join(lines) + "\n"
 
@@ -156,7 +157,7 @@ def write(
     out = root(results) / "quick" if is_quick else root(results)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "table.csv", out / "table.md"]
-    atomic_write_bytes(paths[0], _csv_bytes(df))
+    atomic_write_bytes(paths[0], csv_bytes(df))
     atomic_write_bytes(paths[1], table_markdown(df, readings, seeds, is_quick).encode())
     return paths + figure(df, out, readings)
 
@@ -207,4 +208,4 @@ def figure(df: pd.DataFrame, out_dir: Path, readings: Sequence[str] = NAMES) -> 
         label = name if has.any() else f"{name} (no runs yet)"
         handles.append(Line2D([], [], color=colors[name], marker="o", ls="", label=label))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
-    return _save(fig, out_dir, "fig_robustness")
+    return save_figure(fig, out_dir, "fig_robustness")

@@ -17,7 +17,8 @@ from ..store.runfolder import RunLog
 from . import metrics
 from .stability import RunMetricsMemo, StabilityRule, grid
 from .stability_fit import ROWS, SCENE_READINGS, TOLERANCE, fit_table, scene_runs, selection
-from .tables import _csv_bytes, _md_table, compare_markdown, seed_metrics, table5
+from .tables import compare_markdown, seed_metrics, table5
+from .writers import csv_bytes, md_table
 
 HEADLINE = {
     ("prediction", "overall"): "prediction ability (convergence), 23.52%",
@@ -131,7 +132,7 @@ def fit_markdown(fit: pd.DataFrame, chosen: dict, paper: dict) -> str:
         "",
         *_selection_lines(chosen),
         "",
-        _md_table(header, rows),
+        md_table(header, rows),
     ]
     return "\n".join(lines) + "\n"
 
@@ -181,7 +182,7 @@ def grid_markdown(df: pd.DataFrame, fit: pd.DataFrame) -> str:
         "headline convergence claims are the `overall` columns. MADDPG loss: the fit's "
         "(fit.md).",
         "",
-        _md_table(header, rows),
+        md_table(header, rows),
     ]
     return "\n".join(lines) + "\n"
 
@@ -210,7 +211,7 @@ def noise_markdown(noise: pd.DataFrame) -> str:
         "(Table 4), and apply D22: what D22 would say of a curve like ours at the paper's "
         "level.",
         "",
-        _md_table(header, rows),
+        md_table(header, rows),
     ]
     return "\n".join(lines) + "\n"
 
@@ -277,12 +278,12 @@ def write(results: Path, paper_dir: Path = PAPER_DIR) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     paper = {r: float(paper_table("table5", paper_dir)[r].maddpg) for r in ROWS}
     files = {
-        "fit.csv": _csv_bytes(fit),
+        "fit.csv": csv_bytes(fit),
         "fit.md": fit_markdown(fit, chosen, paper).encode(),
         "selection.json": (json.dumps(chosen, indent=2, sort_keys=True) + "\n").encode(),
-        "grid.csv": _csv_bytes(df),
+        "grid.csv": csv_bytes(df),
         "grid.md": grid_markdown(df, fit).encode(),
-        "noise.csv": _csv_bytes(noise),
+        "noise.csv": csv_bytes(noise),
         "noise.md": noise_markdown(noise).encode(),
         "summary.md": ("\n".join(summary_lines(df, fit, chosen)) + "\n").encode(),
     }

@@ -11,10 +11,10 @@ from pathlib import Path
 import pandas as pd
 
 from ..protocol import BENCHMARKS
-from .calibrated_report import ROWS, _cell, _rate_cell, _row
-from .figures import _save
+from .calibrated_report import ROWS, rate_cell, table_row, verdict_cell
+from .figures import save_figure
 from .robustness_table import RATE_CLAIM
-from .tables import _md_table
+from .writers import md_table
 
 CLAIMS = (("rate", "prediction", "overall", "prediction rate > 90%"),) + tuple(
     (t, e, c, label) for t, e, c, label in ROWS
@@ -72,10 +72,10 @@ def summary_section(
             if frames is None:
                 cells.append("not run")
             elif table == "rate":
-                cells.append(_rate_cell(frames["prediction_rate"]))
+                cells.append(rate_cell(frames["prediction_rate"]))
             else:
-                r = _row(frames[table], e, c)
-                cells.append(_cell(r))
+                r = table_row(frames[table], e, c)
+                cells.append(verdict_cell(r))
                 points.append((label, name, r["our_pct"], r["our_pct_lo"], r["our_pct_hi"],
                                r["paper_pct"]))  # fmt: skip
         cells += [_grid_cell(rob, table, e, c, label), _bench_cell(bench, table)]
@@ -91,7 +91,7 @@ def summary_section(
         "claim, so it gives the direction ([benchmark/table.md](benchmark/table.md)). "
         "Sections below give every row.",
         "",
-        _md_table(header, rows),
+        md_table(header, rows),
     ]
     if fig:
         out += [f"![summary]({fig[0].relative_to(results_dir)})", ""]
@@ -146,4 +146,4 @@ def summary_figure(points: list, rob: pd.DataFrame | None, out_dir: Path) -> lis
                        label=n if n in ("default", "calibrated") else f"grid: {n}")
                 for n in series]  # fmt: skip
     fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
-    return _save(fig, out_dir, "fig_summary")
+    return save_figure(fig, out_dir, "fig_summary")

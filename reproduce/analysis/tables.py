@@ -8,7 +8,6 @@ runs, same bytes: every interval is a seeded bootstrap (``stats.rng_for``).
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -24,6 +23,7 @@ from ..store.runfolder import RunLog
 from . import metrics, stats
 from .manifests import run_table
 from .stability import StabilityRule, stable_time
+from .writers import csv_bytes, fmt_number, interval_text, md_table
 
 METHODS = ("maddpg", "mptnce")
 METHOD_LABEL = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}
@@ -361,14 +361,6 @@ def figure_table(t4: pd.DataFrame, t5: pd.DataFrame) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------------- writing
-def _csv_bytes(df: pd.DataFrame) -> bytes:
-    """Plain CSV (``pandas.read_csv`` reads it with default arguments); the notes that go
-    with each file are in ``tables/README.md``."""
-    buf = io.StringIO()
-    df.to_csv(buf, index=False, float_format="%.4f", na_rep="NA", lineterminator="\n")
-    return buf.getvalue().encode()
-
-
 def _notes(notes: dict[str, Sequence[str]]) -> bytes:
     out = ["# What each table file holds", "",
            "Written by `reproduce tables`; the CSVs are plain (no comment lines).", ""]  # fmt: skip
@@ -376,26 +368,6 @@ def _notes(notes: dict[str, Sequence[str]]) -> bytes:
         out += [f"## {name}", ""] + [f"- {line}" if i else line for i, line in enumerate(lines)]
         out.append("")
     return "\n".join(out).encode()
-
-
-def _fmt(x: Any, digits: int) -> str:
-    if isinstance(x, str):
-        return x
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "NA"
-    return f"{x:.{digits}f}"
-
-
-def _interval(v: float, lo: float, hi: float, digits: int) -> str:
-    if not math.isfinite(v):
-        return "NA"
-    return f"{_fmt(v, digits)} [{_fmt(lo, digits)}, {_fmt(hi, digits)}]"
-
-
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
 
 
 def compare_markdown(df: pd.DataFrame, title: str, value_digits: int) -> str:
@@ -406,26 +378,28 @@ def compare_markdown(df: pd.DataFrame, title: str, value_digits: int) -> str:
     header += ["Our % [95% CI]", "P(MPT-NCE better)", "Verdict", "Direction"]
     rows = []
     for _, r in df.iterrows():
-        cells = [r["experiment"], r["curve"], _fmt(r["paper_maddpg"], value_digits)]
-        cells += [_fmt(r["paper_mptnce"], value_digits)]
-        pct = _fmt(r["paper_pct"], 2)
+        cells = [r["experiment"], r["curve"], fmt_number(r["paper_maddpg"], value_digits)]
+        cells += [fmt_number(r["paper_mptnce"], value_digits)]
+        pct = fmt_number(r["paper_pct"], 2)
         if r["paper_pct_text"] != r["paper_pct"]:
-            pct += f" (text: {_fmt(r['paper_pct_text'], 2)})"
+            pct += f" (text: {fmt_number(r['paper_pct_text'], 2)})"
         cells.append(pct)
         for m in METHODS:
             cells.append(
-                _interval(r[f"{m}_mean"], r[f"{m}_mean_lo"], r[f"{m}_mean_hi"], value_digits)
+                interval_text(r[f"{m}_mean"], r[f"{m}_mean_lo"], r[f"{m}_mean_hi"], value_digits)
             )
-            cells.append(_interval(r[f"{m}_iqm"], r[f"{m}_iqm_lo"], r[f"{m}_iqm_hi"], value_digits))
+            cells.append(
+                interval_text(r[f"{m}_iqm"], r[f"{m}_iqm_lo"], r[f"{m}_iqm_hi"], value_digits)
+            )
             seeds = str(int(r[f"{m}_n"]))
             if f"{m}_unstable" in r and r[f"{m}_unstable"]:
                 seeds += f" ({int(r[f'{m}_unstable'])} never stable)"
             cells.append(seeds)
-        cells.append(_interval(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
-        cells += [_fmt(r["prob_improvement"], 2), f"**{r['verdict']}**", r["direction"]]
+        cells.append(interval_text(r["our_pct"], r["our_pct_lo"], r["our_pct_hi"], 2))
+        cells += [fmt_number(r["prob_improvement"], 2), f"**{r['verdict']}**", r["direction"]]
         rows.append(cells)
     rules = "\n".join(f"- {line}" if i else line for i, line in enumerate(VERDICT_RULES))
-    return f"# {title}\n\n{rules}\n\n" + _md_table(header, rows)
+    return f"# {title}\n\n{rules}\n\n" + md_table(header, rows)
 
 
 def prediction_markdown(df: pd.DataFrame) -> str:
@@ -439,8 +413,8 @@ def prediction_markdown(df: pd.DataFrame) -> str:
                 r["definition"],
                 str(int(r["scenes"])),
                 str(int(r["seeds"])),
-                _interval(r["pooled_rate"], r["cp_lo"], r["cp_hi"], 3),
-                _interval(r["seed_mean"], r["seed_lo"], r["seed_hi"], 3),
+                interval_text(r["pooled_rate"], r["cp_lo"], r["cp_hi"], 3),
+                interval_text(r["seed_mean"], r["seed_lo"], r["seed_hi"], 3),
                 "NA" if not r["seeds"] else f"{r['seed_min']:.3f}-{r['seed_max']:.3f}",
                 f"**{r['verdict_over_90']}**",
                 r["consistent_with_92"],
@@ -458,7 +432,7 @@ def prediction_markdown(df: pd.DataFrame) -> str:
         + "\n\n"
         + note
         + "\n"
-        + (_md_table(header, rows))
+        + (md_table(header, rows))
     )
 
 
@@ -562,23 +536,23 @@ def write_tables(
     }
     notes: dict[str, Sequence[str]] = {}
     for name, (title, digits) in titles.items():
-        atomic_write_bytes(out_dir / f"{name}.csv", _csv_bytes(frames[name]))
+        atomic_write_bytes(out_dir / f"{name}.csv", csv_bytes(frames[name]))
         md = compare_markdown(frames[name], title, digits)
         atomic_write_bytes(out_dir / f"{name}.md", md.encode())
         notes[f"{name}.csv"] = (f"{title}.", *VERDICT_RULES)
     pr = frames["prediction_rate"]
-    atomic_write_bytes(out_dir / "prediction_rate.csv", _csv_bytes(pr))
+    atomic_write_bytes(out_dir / "prediction_rate.csv", csv_bytes(pr))
     atomic_write_bytes(out_dir / "prediction_rate.md", prediction_markdown(pr).encode())
     notes["prediction_rate.csv"] = PREDICTION_RULES
-    atomic_write_bytes(out_dir / "seed_metrics.csv", _csv_bytes(sm))
+    atomic_write_bytes(out_dir / "seed_metrics.csv", csv_bytes(sm))
     notes["seed_metrics.csv"] = ("Per-seed values behind table4/table5 (D21-D23).",)
-    atomic_write_bytes(out_dir / "figure_verdicts.csv", _csv_bytes(frames["figures"]))
+    atomic_write_bytes(out_dir / "figure_verdicts.csv", csv_bytes(frames["figures"]))
     notes["figure_verdicts.csv"] = (FIGURE_RULES,)
-    atomic_write_bytes(out_dir / "curve_bands.csv", _csv_bytes(frames["curve_bands"]))
+    atomic_write_bytes(out_dir / "curve_bands.csv", csv_bytes(frames["curve_bands"]))
     notes["curve_bands.csv"] = (
         "Figs. 5 and 9: window-mean curves, mean across seeds with 95% bootstrap band (D21).",
     )
-    atomic_write_bytes(out_dir / "runs.csv", _csv_bytes(frames["runs"]))
+    atomic_write_bytes(out_dir / "runs.csv", csv_bytes(frames["runs"]))
     notes["runs.csv"] = (
         "One row per finished run, from its manifest.json (wall time in seconds).",
     )

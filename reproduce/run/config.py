@@ -95,7 +95,7 @@ class ExperimentConfig:
     def with_overrides(self, overrides: dict[str, Any]) -> ExperimentConfig:
         """A copy with nested overrides merged in (``{"maddpg": {"batch_size": 64}}``)."""
         base = dataclasses.asdict(self)
-        return ExperimentConfig.from_dict(_merge(base, overrides))
+        return ExperimentConfig.from_dict(merge_overrides(base, overrides))
 
 
 def explain(err: BaseException) -> str:
@@ -136,11 +136,11 @@ def _fields_beside(title: str, loc: tuple) -> list[str] | str:
     return sorted(f.name for f in dataclasses.fields(cls))
 
 
-def _merge(base: dict, over: dict) -> dict:
+def merge_overrides(base: dict, over: dict) -> dict:
     out = dict(base)
     for k, v in over.items():
         if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "env":
-            out[k] = _merge(out[k], v)
+            out[k] = merge_overrides(out[k], v)
         elif k == "env" and isinstance(v, dict):
             out[k] = {**out.get(k, {}), **v}
         else:

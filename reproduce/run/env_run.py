@@ -54,10 +54,10 @@ from ..store.runfolder import TEAMS, teams_of
 from . import tensorboard_log
 from .any_env import SPEC, ParallelVectorEnv
 from .checkpoint import RunState
-from .config import _merge
+from .config import merge_overrides
 from .evaluate import EVAL_SEED_OFFSET
 from .loop import env_actions
-from .train import LEARN_COLUMNS, _finish, make_agent, prepare, provenance, run_loop
+from .train import LEARN_COLUMNS, finish_run, make_agent, prepare, provenance, run_loop
 
 FOLDER = "env_runs"
 
@@ -115,7 +115,7 @@ class EnvRunConfig:
         return TypeAdapter(cls).validate_python(data)
 
     def with_overrides(self, overrides: dict[str, Any]) -> EnvRunConfig:
-        return EnvRunConfig.from_dict(_merge(dataclasses.asdict(self), overrides))
+        return EnvRunConfig.from_dict(merge_overrides(dataclasses.asdict(self), overrides))
 
     def run_folder(self, results: Path) -> Path:
         """``run_folder(results, self)``, for ``train.run_folder``, which reaches an --env
@@ -256,7 +256,7 @@ def _train(cfg, env, folder: Path, progress: bool, stop_after, results: Path) ->
                      stop_after, started)  # fmt: skip
     if final is None:  # stop_after
         return folder
-    _finish(folder, cfg, agent, env, state, final)
+    finish_run(folder, cfg, agent, env, state, final)
     return folder
 
 

@@ -34,7 +34,7 @@ def regenerate(folder: Path) -> str:
     returns, and install the half-way ``policy_mid.pt``; returns a one-line report."""
     from ..store.runfolder import run_folder
     from .process import init_worker
-    from .train import _half, train
+    from .train import half_way, train
 
     init_worker()
 
@@ -42,7 +42,7 @@ def regenerate(folder: Path) -> str:
     if not is_finished(folder):
         raise ValueError(f"{folder} is not a finished run")
     cfg = _config(folder)
-    half = _half(cfg)
+    half = half_way(cfg)
     with tempfile.TemporaryDirectory(prefix="mid-") as tmp:
         train(cfg, Path(tmp), progress=False, stop_after=half)
         scratch = run_folder(Path(tmp), cfg)

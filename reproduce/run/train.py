@@ -102,7 +102,7 @@ def _train(
                      stop_after, started)  # fmt: skip
     if final is None:
         return folder
-    _finish(folder, cfg, agent, env, state, final)
+    finish_run(folder, cfg, agent, env, state, final)
     return folder
 
 
@@ -135,7 +135,7 @@ def run_loop(
         lines.update(state.episode)
         board.update(state, wall)
         before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
-        if before < _half(cfg) <= after:  # once: the final episode is a multiple of it too
+        if before < half_way(cfg) <= after:  # once: the final episode is a multiple of it too
             _save_policy(agent, folder / "policy_mid.pt")
         if _crossed(before, after, cfg.eval_every) and unfinished:
             state.evals.append({"episode": after, **evaluate_fn(agent, cfg, cfg.eval_episodes)})
@@ -159,7 +159,7 @@ def run_loop(
 
 
 # ----------------------------------------------------------------------------------
-def _half(cfg: ExperimentConfig) -> int:
+def half_way(cfg: ExperimentConfig) -> int:
     """The episode whose policy is Figure 4(b)'s mid-training one."""
     return max(1, cfg.episodes // 2)
 
@@ -257,7 +257,7 @@ LEARN_COLUMNS = ["episode"] + _STATS + [f"{s}_{team}" for team in TEAMS for s in
 ``store.runfolder.load_learn`` reads both."""
 
 
-def _finish(folder, cfg, agent, env, state: RunState, final: dict) -> None:
+def finish_run(folder, cfg, agent, env, state: RunState, final: dict) -> None:
     require_folder(folder)
     save_returns(folder, np.asarray(state.returns, dtype=np.float32), env.agent_names,
                  teams_of(env.agent_names))  # fmt: skip
