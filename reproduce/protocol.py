@@ -5,7 +5,7 @@ EXPERIMENTS = ("prediction", "tracking")
 """The paper's two experiments (Sections 4.2 and 4.3)."""
 BENCHMARKS = ("simple_tag", "simple_world_comm")
 """MPE's standard scenes, mpe2-exact: the benchmark nobody can argue about
-(``reproduce/run/benchmark.py``)."""
+(``reproduce/studies/benchmark/plan.py``)."""
 SCENES = EXPERIMENTS + BENCHMARKS
 """Every scene a run may train on."""
 METHODS = ("maddpg", "mptnce")

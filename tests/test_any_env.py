@@ -11,10 +11,10 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from reproduce.analysis import metrics
-from reproduce.analysis.env_curves import draw_all
 from reproduce.cli import main
 from reproduce.run import env_run
 from reproduce.store.runfolder import load_learn, load_run
+from reproduce.studies.env_runs.curves import draw_all
 
 SPREAD = "mpe2.simple_spread_v3:parallel_env"
 SPEAKER = "mpe2.simple_speaker_listener_v4:parallel_env"

@@ -8,9 +8,9 @@ import pytest
 
 from paper_env import make_config
 from reproduce.analysis.metrics import team_curves
-from reproduce.run import calibration as cal
-from reproduce.run.envelope import envelope, hull_distance
 from reproduce.store.runfolder import RunLog
+from reproduce.studies.calibration import plan as cal
+from reproduce.studies.calibration.envelope import envelope, hull_distance
 
 
 def test_loss_is_zero_at_the_papers_point_and_scaled_by_its_size():
@@ -63,7 +63,7 @@ def test_scripted_chase_and_flee_move_the_team_returns_the_right_way():
 
 def test_flee_moves_a_target_away_from_the_detectors():
     from paper_env import VectorEnv
-    from reproduce.run.envelope import scripted_actions
+    from reproduce.studies.calibration.envelope import scripted_actions
 
     env = VectorEnv("tracking", n_worlds=64, config={"arena": "open"}, seed=5)
     env.reset()

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from reproduce import commands
 from reproduce.cli import build_parser, main, main_all
 from reproduce.run.config import ExperimentConfig, quick
 from reproduce.run.train import train
+from reproduce.studies.protocol import commands
 
 TRAIN = ["train", "--experiment", "prediction", "--method", "maddpg", "--quick"]
 

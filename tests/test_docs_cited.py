@@ -16,7 +16,7 @@ def _sources():
 def test_every_cited_markdown_file_exists():
     """Every .md file the sources name is in the repository, but for the ones the pipeline
     writes into a results folder of its own (``make run``'s compare_rerun.md)."""
-    from reproduce.commands import RERUN_FILE
+    from reproduce.studies.reruns.commands import RERUN_FILE
 
     have = {p.name for p in ROOT.rglob("*.md") if not SKIP & set(p.parts)} | {RERUN_FILE}
     missing = []
@@ -35,7 +35,10 @@ DOCS = sorted(
 """The documents a reader follows links in: the two top-level ones, docs/ and every
 README, table and note under results/ (written by hand or by the pipeline)."""
 LINK = re.compile(r"\]\(([^)\s]+)\)")
-HISTORICAL = {("REPRODUCIBILITY.md", "reproduce/bench.py"): "e588d05"}
+HISTORICAL = {
+    ("REPRODUCIBILITY.md", f"reproduce/{name}.py"): "e588d05"
+    for name in ("bench", "train", "report", "tables")
+}
 """Files a document names as they were at a commit it names ("Paths as they were then"),
 since removed; checked against that commit where the git history is at hand."""
 
@@ -54,17 +57,37 @@ def test_every_link_in_the_docs_resolves():
     assert not broken, "\n".join(broken)
 
 
+def _moved(doc: Path) -> dict[str, tuple[str, str]]:
+    """What a ``PATHS.md`` beside ``doc`` says: each file a document there names as it was
+    at a commit (a pre-registration, not edited after the fact) -> (commit, its path now)."""
+    note = doc.parent / "PATHS.md"
+    if not note.exists():
+        return {}
+    rows = re.findall(r"^\| `([^`]+)` \| ([0-9a-f]{7,}) \| `([^`]+)` \|$", note.read_text(), re.M)
+    return {cited: (commit, now) for cited, commit, now in rows}
+
+
 def test_every_image_and_python_file_the_docs_name_exists():
     """As the .md check above: every .png, .gif, .pdf or .py file a document names, linked
-    or in code quotes, is in the repository (by name; a path that has since moved keeps
-    its name)."""
+    or in code quotes, is in the repository: a .py path by its path (from the root or the
+    document's folder), a bare name by its name. A file a pre-registration names as it was
+    then is in the ``PATHS.md`` beside it, with the commit (checked there where the git
+    history is at hand) and its path now (checked here)."""
     have = {p.name for p in ROOT.rglob("*") if p.is_file() and not SKIP & set(p.parts)}
     missing = []
     for doc in DOCS:
-        name = str(doc.relative_to(ROOT))
+        name, moved = str(doc.relative_to(ROOT)), _moved(doc)
         cited = re.findall(r"([\w./-]*?([\w-]+\.(?:py|png|gif|pdf)))\b", doc.read_text())
         for path, file in cited:
-            if file in have:
+            if path in moved:
+                commit, now = moved[path]
+                if not (ROOT / now).exists() or not _existed(commit, path, doc.parent):
+                    missing.append(f"{name} names {path}: PATHS.md has it at {commit} as {now}")
+                continue
+            by_path = file.endswith(".py") and "/" in path
+            if by_path and ((ROOT / path).exists() or (doc.parent / path).exists()):
+                continue
+            if not by_path and file in have:
                 continue
             if (name, path) in HISTORICAL and _existed(HISTORICAL[name, path], path):
                 continue
@@ -72,15 +95,20 @@ def test_every_image_and_python_file_the_docs_name_exists():
     assert not missing, "\n".join(sorted(set(missing)))
 
 
-def _existed(commit: str, path: str) -> bool:
+def _existed(commit: str, path: str, folder: Path = ROOT) -> bool:
+    """``path`` (from the root, or a bare name anywhere in the tree) was in ``commit``."""
     import subprocess
 
     shallow = subprocess.run(["git", "rev-parse", "--is-shallow-repository"], cwd=ROOT,
                              capture_output=True, text=True)  # fmt: skip
     if shallow.returncode or shallow.stdout.strip() != "false":
         return True  # no history to check against (an exported tree, a shallow clone)
-    probe = subprocess.run(["git", "cat-file", "-e", f"{commit}:{path}"], cwd=ROOT)
-    return probe.returncode == 0
+    if "/" in path:
+        probe = subprocess.run(["git", "cat-file", "-e", f"{commit}:{path}"], cwd=ROOT)
+        return probe.returncode == 0
+    tree = subprocess.run(["git", "ls-tree", "-r", "--name-only", commit], cwd=ROOT,
+                          capture_output=True, text=True).stdout.split()  # fmt: skip
+    return any(t.split("/")[-1] == path for t in tree)
 
 
 def test_every_path_the_docs_quote_is_in_the_repository():
@@ -92,7 +120,18 @@ def test_every_path_the_docs_quote_is_in_the_repository():
     missing = []
     for doc in DOCS:
         name = str(doc.relative_to(ROOT))
+        moved = _moved(doc)
         for path in re.findall(r"`([\w.-]+(?:/[\w.-]+)+\.[A-Za-z]\w*)`", doc.read_text()):
+            if path in moved and (ROOT / moved[path][1]).exists():
+                continue
+            gone = (name, path) in HISTORICAL and _existed(HISTORICAL[name, path], path)
+            if (
+                path.endswith(".py")
+                and not gone
+                and not ((ROOT / path).exists() or (doc.parent / path).exists())
+            ):
+                missing.append(f"{name} quotes {path}")
+                continue
             if path.startswith("out/") or path.split("/")[-1] in have:
                 continue
             if (ROOT / path).exists() or (doc.parent / path).exists():

@@ -1,6 +1,7 @@
-"""The layering the layout promises (README, "Layout"): ``paper_env`` and ``agents`` never
-import each other (nor ``reproduce``), inside ``reproduce`` the ``run`` subpackage, which
-writes run data, never imports ``analysis``, which reads it, and no module of the three
+"""The layering the layout promises (ARCHITECTURE.md): ``paper_env`` and ``agents`` never
+import each other (nor ``reproduce``); inside ``reproduce`` the run store (``store/``)
+imports nothing above it, ``run/`` (which writes run data) never imports ``analysis/``
+(which reads it), neither imports a study (``studies/``), and no module of the three
 packages imports, even inside a function, a module that imports it back (issue 31)."""
 
 from __future__ import annotations
@@ -39,7 +40,21 @@ def _imports(path: Path, root: Path = ROOT) -> set[str]:
     [
         ("paper_env", ("agents", "reproduce")),
         ("agents", ("paper_env", "reproduce")),
-        ("reproduce/run", ("reproduce.analysis",)),
+        (
+            "reproduce/store",
+            (
+                "agents",
+                "torch",
+                "reproduce.run",
+                "reproduce.analysis",
+                "reproduce.studies",
+                "reproduce.cli",
+                "reproduce.cli_args",
+                "reproduce.parl_crosscheck",
+            ),
+        ),
+        ("reproduce/run", ("reproduce.analysis", "reproduce.studies", "reproduce.cli")),
+        ("reproduce/analysis", ("reproduce.studies", "reproduce.cli")),
     ],
 )
 def test_no_forbidden_imports(folder, forbidden):
@@ -52,8 +67,8 @@ def test_no_forbidden_imports(folder, forbidden):
 
 
 def test_the_check_sees_relative_imports():
-    names = _imports(ROOT / "reproduce" / "analysis" / "calibration_table.py")
-    assert "reproduce.run.calibration" in names and "reproduce.analysis.metrics" in names
+    names = _imports(ROOT / "reproduce" / "studies" / "calibration" / "table.py")
+    assert "reproduce.studies.calibration.plan" in names and "reproduce.analysis.metrics" in names
 
 
 def test_provenance_reads_the_whole_checkout():
@@ -199,10 +214,13 @@ def test_the_checkout_is_defined_once_and_every_user_takes_it_from_there():
         assert importlib.import_module(name).CHECKOUT == ROOT, name
 
 
-REPORTS = ("reproduce.analysis.report", "reproduce.analysis.study_report",
-           "reproduce.analysis.benchmark_table", "reproduce.analysis.robustness_table",
-           "reproduce.analysis.calibrated_report", "reproduce.analysis.stability_report",
-           "reproduce.analysis.parl_crosscheck_table", "reproduce.analysis.rerun_compare",
+REPORTS = ("reproduce.analysis.report", "reproduce.studies.readme",
+           "reproduce.studies.benchmark.table", "reproduce.studies.robustness.table",
+           "reproduce.studies.calibration.report", "reproduce.studies.stability.report",
+           "reproduce.studies.parl_crosscheck.table", "reproduce.studies.reruns.compare",
+           "reproduce.studies.summary", "reproduce.studies.stability.fit",
+           "reproduce.studies.env_runs.curves", "reproduce.store.runfolder",
+           "reproduce.store.atomic", "reproduce.store.lock", "reproduce.store.identity",
            "reproduce.run.check", "reproduce.run.cost")  # fmt: skip
 """The report path and the results check: they read files, and need no torch to do it."""
 

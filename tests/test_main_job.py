@@ -11,10 +11,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from reproduce import commands
 from reproduce.cli import main_all
 from reproduce.protocol import EXPERIMENTS, METHODS, SEEDS
 from reproduce.run import cost
+from reproduce.studies.protocol import commands
+from reproduce.studies.reruns import commands as reruns
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,22 +52,22 @@ def test_a_rerun_of_committed_seeds_ends_with_the_verdict_and_writes_it(tmp_path
     group = Path("runs") / "tracking" / "maddpg"
     for seed in (0, 1, 2):
         shutil.copytree(ROOT / "results" / group / f"seed{seed}", tmp_path / group / f"seed{seed}")
-    screen = commands.rerun_step(tmp_path, ROOT / "results")
+    screen = reruns.rerun_step(tmp_path, ROOT / "results")
     assert screen.startswith("Rerun against the committed runs")
     assert "CONSISTENT" in screen and "0 of 6 rows differ" in screen
-    written = (tmp_path / commands.RERUN_FILE).read_text()
+    written = (tmp_path / reruns.RERUN_FILE).read_text()
     assert written.startswith("# Rerun against the committed runs: **consistent**")
     assert "3 run(s) compared" in screen and "standard errors" in screen
 
 
 def test_the_committed_folder_is_not_compared_with_itself(capsys):
-    screen = commands.rerun_step(ROOT / "results", ROOT / "results")
+    screen = reruns.rerun_step(ROOT / "results", ROOT / "results")
     assert screen.startswith("rerun comparison skipped: --results")
 
 
 def test_a_folder_without_runs_skips_the_comparison_without_failing(tmp_path, capsys):
     (tmp_path / "README.md").write_text("# x\n\n## Summary: claims\n\n| a |\n\n## Next\n")
-    assert commands.rerun_step(tmp_path, ROOT / "results").endswith("holds no finished run.\n")
+    assert reruns.rerun_step(tmp_path, ROOT / "results").endswith("holds no finished run.\n")
     assert commands.summary_screen(tmp_path).startswith("## Summary: claims\n\n| a |")
 
 

@@ -19,8 +19,9 @@ import pytest
 
 from reproduce.analysis.metrics import run_metrics
 from reproduce.cli import main
-from reproduce.parl_crosscheck import launcher, settings
+from reproduce.parl_crosscheck import settings
 from reproduce.store.runfolder import load_run
+from reproduce.studies.parl_crosscheck import launcher
 
 ROOT = Path(__file__).resolve().parents[1]
 PARL_PY = ROOT / ".parl-venv" / "bin" / "python"
@@ -126,7 +127,7 @@ def test_the_driver_side_imports_no_torch():
     code = (
         "import sys; import paper_env, reproduce.store.runfolder, "
         "reproduce.parl_crosscheck.settings, "
-        "reproduce.parl_crosscheck.runfolder, reproduce.parl_crosscheck.launcher; "
+        "reproduce.parl_crosscheck.runfolder, reproduce.studies.parl_crosscheck.launcher; "
         "bad = [m for m in sys.modules if m.split('.')[0] in ('torch', 'agents')]; "
         "assert not bad, bad"
     )
@@ -168,9 +169,9 @@ def test_parl_driver_and_our_trainer_write_the_same_kind_of_run(tmp_path, capsys
     a, b = tmp_path / "parl_a", tmp_path / "parl_b"
     procs = [_driver(py, a), _driver(py, b)]  # the same seed twice, side by side
 
-    from reproduce.run.benchmark import ENV
     from reproduce.run.config import ExperimentConfig
     from reproduce.run.train import train
+    from reproduce.studies.benchmark.plan import ENV
 
     ours_cfg = ExperimentConfig(experiment="simple_tag", method="maddpg", seed=0, env=dict(ENV))
     ours_cfg = ours_cfg.with_overrides({
@@ -280,7 +281,7 @@ def _side(results, where, method, seeds, shift=0.0, wall=100.0):
 
 
 def test_report_calls_the_same_learner_equivalent_and_a_shifted_one_different(tmp_path):
-    from reproduce.analysis import parl_crosscheck_table as pct
+    from reproduce.studies.parl_crosscheck import table as pct
 
     _side(tmp_path, "benchmark", "maddpg", range(10), wall=250.0)
     _side(tmp_path, "parl_crosscheck", "parl", range(10), wall=2000.0)
@@ -330,7 +331,7 @@ def _times(results, where, method, starts, ends, processor="CPU X"):
 def test_the_rule_line_says_when_the_rule_came_from_the_manifests(tmp_path):
     """Not a written-in "before the runs": which runs of each side had finished, were
     training or had not started when the rule's commit was made."""
-    from reproduce.analysis import parl_crosscheck_table as pct
+    from reproduce.studies.parl_crosscheck import table as pct
 
     _side(tmp_path, "benchmark", "maddpg", range(4))
     _side(tmp_path, "parl_crosscheck", "parl", range(5))
@@ -352,7 +353,7 @@ def test_the_rule_line_says_when_the_rule_came_from_the_manifests(tmp_path):
 def test_the_spread_the_rule_quotes_is_computed_from_the_runs(tmp_path):
     """The rule's "that spread is a-b% of the mean" is each side's across-seed sd of the
     stable reward over its mean, per curve, as the runs give it, not a written-in range."""
-    from reproduce.analysis import parl_crosscheck_table as pct
+    from reproduce.studies.parl_crosscheck import table as pct
 
     _side(tmp_path, "benchmark", "maddpg", range(10))
     _side(tmp_path, "parl_crosscheck", "parl", range(10), shift=30.0)
@@ -364,7 +365,7 @@ def test_the_committed_table_quotes_the_committed_runs_spread():
 
 
 def _check_spread(results: Path, text: str) -> None:
-    from reproduce.analysis import parl_crosscheck_table as pct
+    from reproduce.studies.parl_crosscheck import table as pct
 
     by_side = pct.side_runs(results)
     want = {}
@@ -392,13 +393,13 @@ def _check_spread(results: Path, text: str) -> None:
      (-1, 1, 2, 2, "inconclusive"), (0.1, 0.5, 2, 10, "equivalent")],
 )  # fmt: skip
 def test_verdict_rule(lo, hi, margin, n, want):
-    from reproduce.analysis.parl_crosscheck_table import verdict
+    from reproduce.studies.parl_crosscheck.table import verdict
 
     assert verdict(lo, hi, margin, n) == want
 
 
 def _rows(verdicts, diffs):
-    from reproduce.analysis.parl_crosscheck_table import CURVES, MEASURES
+    from reproduce.studies.parl_crosscheck.table import CURVES, MEASURES
 
     keys = [(m, c) for m in MEASURES for c in CURVES][: len(verdicts)]
     return pd.DataFrame([
@@ -409,7 +410,7 @@ def _rows(verdicts, diffs):
 
 
 def test_the_verdict_sentence_counts_the_rows_and_names_those_that_differ():
-    from reproduce.analysis.parl_crosscheck_table import verdict_sentence
+    from reproduce.studies.parl_crosscheck.table import verdict_sentence
 
     mixed = verdict_sentence(_rows(["differs", "inconclusive", "equivalent"], [3.0, 0.5, 0.1]))
     assert mixed.startswith("**Verdict, PARL - ours** (10 and 9 seeds): 1 of 3 rows equivalent, "
@@ -430,7 +431,8 @@ def test_the_verdict_sentence_counts_the_rows_and_names_those_that_differ():
 
 # ------------------------------------------------------ the control: ours in PARL's order
 def test_the_control_is_the_benchmarks_maddpg_but_for_the_update_order():
-    from reproduce.run import benchmark, crosscheck_control
+    from reproduce.studies.benchmark import plan as benchmark
+    from reproduce.studies.parl_crosscheck import control as crosscheck_control
 
     ours = [
         c
@@ -458,7 +460,7 @@ def test_the_control_takes_no_settings(tmp_path, capsys):
 
 
 def test_the_report_adds_the_controls_section_only_where_its_runs_exist(tmp_path):
-    from reproduce.analysis import parl_crosscheck_table as pct
+    from reproduce.studies.parl_crosscheck import table as pct
 
     _side(tmp_path, "benchmark", "maddpg", range(10), wall=250.0)
     _side(tmp_path, "parl_crosscheck", "parl", range(10), shift=30.0, wall=2000.0)

@@ -16,10 +16,10 @@ import pytest
 import torch
 
 from reproduce.cli import main, main_all
-from reproduce.commands import resolve
 from reproduce.run.config import ExperimentConfig, explain, quick
 from reproduce.run.train import RunConflict, train
 from reproduce.store.runfolder import run_folder
+from reproduce.studies.protocol.commands import resolve
 
 pytestmark = pytest.mark.slow
 
@@ -41,11 +41,12 @@ def quick_results(tmp_path_factory):
 
 
 def test_quick_runs_have_no_committed_twin_so_the_rerun_step_says_so_and_skips(quick_results):
-    from reproduce import commands
+    from reproduce.studies.protocol import commands
+    from reproduce.studies.reruns import commands as reruns
 
-    screen = commands.rerun_step(quick_results, Path(__file__).resolve().parents[1] / "results")
+    screen = reruns.rerun_step(quick_results, Path(__file__).resolve().parents[1] / "results")
     assert screen.startswith("rerun comparison skipped: none of its 8 finished run(s) has a")
-    assert not (quick_results / commands.RERUN_FILE).exists()
+    assert not (quick_results / reruns.RERUN_FILE).exists()
     assert "| prediction rate > 90% |" in commands.summary_screen(quick_results)
 
 

@@ -16,13 +16,13 @@ import pandas as pd
 import pytest
 import torch
 
-from reproduce.analysis import rerun_compare
 from reproduce.cli import main
 from reproduce.run.config import ExperimentConfig, quick
 from reproduce.run.train import train
-from reproduce.run.verify_run import compare_returns
 from reproduce.store.atomic import atomic_save_npz, read_json
 from reproduce.store.manifest_paths import relative_command, rewrite
+from reproduce.studies.reruns import compare as rerun_compare
+from reproduce.studies.reruns.verify_run import compare_returns
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -162,7 +162,7 @@ def test_commands_are_recorded_without_machine_paths(tmp_path):
 
 
 def test_results_readme_lists_each_rerun_verdict(tmp_path):
-    from reproduce.analysis.study_report import study_sections
+    from reproduce.studies.readme import study_sections
 
     row = {"group": "runs/tracking/maddpg", "rerun_seeds": "0", "rerun_mean": 1.0,
            "committed_same_seeds_mean": 1.0, "committed_mean": 1.0, "committed_seeds": 10,

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from scipy.stats import binom
 
-from reproduce.analysis import rerun_compare as rc
 from reproduce.analysis import stats
 from reproduce.store.runfolder import is_finished, load_run
+from reproduce.studies.reruns import compare as rc
 
 ROOT = Path(__file__).resolve().parents[1]
 READINGS = {

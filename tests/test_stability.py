@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reproduce.analysis import metrics, stability_fit, stability_report
+from reproduce.analysis import metrics
 from reproduce.analysis.stability import (
     D22,
     StabilityRule,
@@ -21,6 +21,8 @@ from reproduce.analysis.stability import (
 )
 from reproduce.analysis.tables import seed_metrics
 from reproduce.cli import main
+from reproduce.studies.stability import fit as stability_fit
+from reproduce.studies.stability import report as stability_report
 from tests.test_tables_figures import BETTER, WORSE, write_runs
 
 W = 1000

@@ -1,5 +1,5 @@
 """The two studies of issue "is MPT-NCE's advantage anywhere?": the standard benchmark
-(``reproduce/run/benchmark.py``) and the readings grid (``reproduce/run/robustness.py``): their
+(``reproduce/studies/benchmark/``) and the readings grid (``reproduce/studies/robustness/``): their
 plans, and their tables filled end to end by ``--quick`` runs."""
 
 from __future__ import annotations
@@ -10,9 +10,10 @@ import pandas as pd
 import pytest
 
 from reproduce.cli import main
-from reproduce.run import benchmark, robustness
-from reproduce.run import calibration as cal
 from reproduce.store.runfolder import teams_of
+from reproduce.studies.benchmark import plan as benchmark
+from reproduce.studies.calibration import plan as cal
+from reproduce.studies.robustness import plan as robustness
 
 ENV = {"half_extent": 0.5, "arena_scaling": "layout", "collision_bonus": 5.0}
 
@@ -117,8 +118,8 @@ def test_study_cli_names_bad_subsets():
 def test_benchmark_rows_of_a_paper_scene_equal_its_protocol_tables():
     """The benchmark table's paper-scene rows are the protocol's Table 4 / 5 numbers, not
     a second bootstrap of the same seeds."""
-    from reproduce.analysis.benchmark_table import benchmark_table
     from reproduce.analysis.tables import table4, table5
+    from reproduce.studies.benchmark.table import benchmark_table
     from tests.test_tables_figures import BETTER, SEEDS, synthetic_run
 
     runs = [synthetic_run("tracking", m, s, BETTER[("tracking", m)])
@@ -136,7 +137,7 @@ def test_benchmark_rows_of_a_paper_scene_equal_its_protocol_tables():
 def test_robustness_tally_counts_every_row_once():
     """The tally rows under the robustness table: per reading, each verdict's count over
     all 13 rows and over the five headline claims, with rows lacking runs as missing."""
-    from reproduce.analysis.robustness_table import HEADLINE, table_markdown, tally
+    from reproduce.studies.robustness.table import HEADLINE, table_markdown, tally
 
     claims = list(HEADLINE) + [f"table4 row {i}" for i in range(8)]
     verdicts = ["reproduced", "not reproduced", "inconclusive", "missing", "direction only"]

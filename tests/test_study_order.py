@@ -117,7 +117,7 @@ def test_the_parl_rule_commit_is_the_one_the_report_and_reproducibility_name(his
     """The PARL crosscheck's rule: the report states when it came from the manifests against
     ``RULE_COMMIT``, which must be the commit that added the rule and its time; the times
     REPRODUCIBILITY.md quotes must be the manifests'."""
-    from reproduce.analysis import parl_crosscheck_table as pct
+    from reproduce.studies.parl_crosscheck import table as pct
 
     sha, at = _first_with("Difference = PARL mean - ours mean", pct.__file__)
     assert sha.startswith(pct.RULE_COMMIT[0]) and at == _time(pct.RULE_COMMIT[1])

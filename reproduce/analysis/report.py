@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,11 +19,8 @@ from ..protocol import EPISODES, PAPER_SCENES
 from ..store.atomic import atomic_write_bytes
 from ..store.runfolder import RunLog, finished_runs, read_config, read_manifest
 from . import metrics
-from .calibrated_report import calibrated_tables, calibration_sections
 from .figures import write_figures
 from .manifests import wall_time_summary
-from .study_report import study_sections
-from .summary import summary_section
 from .tables import (
     FIGURE_NAMES,
     FIGURE_RULES,
@@ -36,6 +33,10 @@ from .tables import (
 )
 
 PAPER_EPISODES = EPISODES
+Sections = Callable[[Path, dict, bool], tuple[list[str], list[str]]]
+"""The studies' parts of a README: ``(results_dir, tables, main)`` -> the lines above the
+protocol's verdicts (the main README's summary) and those below them (each study's
+section); ``reproduce.studies.readme.sections`` is the pipeline's. The report knows no study."""
 HEADLINE = (
     # claim id, table, experiment, curve
     ("prediction_ability_23_52", "table5", "prediction", "overall"),
@@ -149,23 +150,22 @@ def write_results_readme(
     runs_root: Path | None = None,
     paper_dir: Path = PAPER_DIR,
     note: str | None = None,
+    sections: Sections | None = None,
 ) -> Path:
     """Write ``results_dir/README.md`` from the frames of ``tables.write_tables``, one
     section writer after the other; ``note`` is a line under the title (which reading the
-    runs are of)."""
+    runs are of); ``sections``: the studies' parts (none without it)."""
     results_dir = Path(results_dir)
     claims = paper_claims(paper_dir)
     paper_dir = _readable_paper_dir(results_dir, paper_dir)
-    calibrated = calibrated_tables(results_dir)
+    above, below = sections(results_dir, tables, note is None) if sections else ([], [])
     out = _header(results_dir, tables, runs, runs_root, paper_dir, note)
-    if note is None:  # the main README; a note marks another reading's (calibrated/)
-        out += summary_section(results_dir, tables, calibrated)
+    out += above
     out += _headline_section(tables, claims)
     out += _row_sections(tables)
     out += _figure_section(tables, runs, figures, claims)
     out += _count_section(tables)
-    out += calibration_sections(results_dir, tables, calibrated)
-    out += study_sections(results_dir)
+    out += below
     out += _files_section(results_dir, paper_dir)
     path = results_dir / "README.md"
     atomic_write_bytes(path, ("\n".join(out) + "\n").encode())
@@ -401,14 +401,20 @@ def make_figures(
 
 
 def make_readme(
-    runs_root: Path, results_dir: Path, rng_seed: int = 0, paper_dir: Path = PAPER_DIR
+    runs_root: Path,
+    results_dir: Path,
+    rng_seed: int = 0,
+    paper_dir: Path = PAPER_DIR,
+    sections: Sections | None = None,
 ) -> Path:
     """``reproduce compare``: write ``results_dir/README.md`` (verdicts from freshly
     computed tables; links to the figures already drawn)."""
     runs = _runs(runs_root)
     frames = compute_tables(runs, paper_dir, rng_seed)
     figures = _existing_figures(results_dir)
-    return write_results_readme(results_dir, frames, runs, figures, runs_root, paper_dir)
+    return write_results_readme(
+        results_dir, frames, runs, figures, runs_root, paper_dir, sections=sections
+    )
 
 
 def make_all(
@@ -418,6 +424,7 @@ def make_all(
     figures: bool = True,
     paper_dir: Path = PAPER_DIR,
     note: str | None = None,
+    sections: Sections | None = None,
 ) -> dict[str, Any]:
     """Load the finished runs under ``runs_root`` (``runs/<experiment>/<method>/seed<k>``)
     and write ``results_dir/tables/*``, ``results_dir/figures/*`` (unless ``figures`` is
@@ -431,5 +438,7 @@ def make_all(
         if figures
         else None
     )
-    readme = write_results_readme(results_dir, frames, runs, figs, runs_root, paper_dir, note)
+    readme = write_results_readme(
+        results_dir, frames, runs, figs, runs_root, paper_dir, note, sections
+    )
     return {"tables": frames, "figures": figs, "readme": readme, "runs": len(runs)}

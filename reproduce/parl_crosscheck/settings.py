@@ -24,7 +24,7 @@ METHOD = "parl_maddpg"
 EXPERIMENT = "simple_tag"
 FOLDER_METHOD = "parl"
 ENV: dict[str, Any] = {"physics": {"integrator": "farama"}}
-"""The benchmark's env overrides (``reproduce/run/benchmark.py`` ``ENV``): mpe2-exact."""
+"""The benchmark's env overrides (``reproduce/studies/benchmark/plan.py`` ``ENV``): mpe2-exact."""
 
 DEFAULTS: dict[str, Any] = {
     "method": METHOD,

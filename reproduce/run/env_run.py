@@ -50,7 +50,7 @@ from agents.config import CONFIG, Count, MADDPGConfig, MPTNCEConfig, PositiveCou
 
 from ..protocol import EPISODES, FINAL_SCENES, METHODS, WINDOW
 from ..store.lock import run_lock
-from ..store.runfolder import TEAMS, teams_of
+from ..store.runfolder import ENV_RUNS, TEAMS, prefix_of, teams_of
 from . import tensorboard_log
 from .any_env import SPEC, ParallelVectorEnv
 from .checkpoint import RunState
@@ -58,8 +58,6 @@ from .config import merge_overrides
 from .evaluate import EVAL_SEED_OFFSET
 from .loop import env_actions
 from .train import LEARN_COLUMNS, finish_run, make_agent, prepare, provenance, run_loop
-
-FOLDER = "env_runs"
 
 
 @dataclass(frozen=True, config=CONFIG)
@@ -137,7 +135,7 @@ def plan(
     spec: str, methods, seeds, is_quick: bool, overrides: dict, build: bool = False
 ) -> list[EnvRunConfig]:
     """``reproduce all --env`` / ``status --env``: every (method, seed) run of one env, seed
-    by seed (as ``reproduce.commands.protocol`` orders the paper's). The factory is
+    by seed (as ``reproduce.studies.protocol.commands.protocol`` orders the paper's). The factory is
     imported first (``ValueError`` naming what is wrong); with ``build``, the env is built
     once under the plan's keyword arguments and its spaces checked, so that a bad ``--set
     env.KEY=VALUE`` is refused before any run, not once per run."""
@@ -186,7 +184,7 @@ def env_label(kwargs: dict[str, Any]) -> str:
 def env_folder(results: Path, cfg: EnvRunConfig) -> Path:
     """``<results>/env_runs/<MODULE>.<FACTORY><env_label>``: the runs of one env under
     one set of keyword arguments (one figure of ``reproduce env-curves``)."""
-    return Path(results) / FOLDER / (cfg.experiment.replace(":", ".") + env_label(cfg.env))
+    return Path(results) / ENV_RUNS / (cfg.experiment.replace(":", ".") + env_label(cfg.env))
 
 
 def run_folder(results: Path, cfg: EnvRunConfig) -> Path:
@@ -197,11 +195,6 @@ def make_env(cfg: EnvRunConfig, seed: Any = None) -> ParallelVectorEnv:
     """The training env (``seed`` None: the run's env stream) or an evaluation one."""
     seed = np.random.SeedSequence([cfg.seed, 1]) if seed is None else seed
     return ParallelVectorEnv(cfg.experiment, cfg.env, seed, cfg.max_cycles)
-
-
-def prefix_of(name: str) -> str:
-    """An agent's team: its name without a trailing ``_<k>``."""
-    return re.sub(r"_\d+$", "", name)
 
 
 def curve_members(names: list[str]) -> dict[str, np.ndarray]:

@@ -51,7 +51,7 @@ def _init(address: str | None) -> None:
 
 def run_ray(todo: list, progress, address: str | None = None) -> None:
     """Submit every ``(config, results_root)`` of ``todo`` as a task; report each as it
-    finishes through ``progress`` (``commands.Progress``)."""
+    finishes through ``progress`` (``launch.Progress``)."""
     import ray
 
     _init(address)

@@ -20,6 +20,7 @@ Every file is written atomically (``atomic.py``); ``resume.pt`` is written and r
 
 from __future__ import annotations
 
+import re
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +35,16 @@ TEAMS = ("detection", "interference")
 
 CHASERS = ("detector", "adversary", "leadadversary")
 """Agents of the team rewarded for contact: the paper's detectors, MPE's adversaries."""
+
+
+ENV_RUNS = "env_runs"
+"""Where ``train --env`` runs live in a results folder (one folder per env and its keyword
+arguments, ``reproduce.run.env_run.env_folder``)."""
+
+
+def prefix_of(name: str) -> str:
+    """An agent's team in an ``--env`` run: its name without a trailing ``_<k>``."""
+    return re.sub(r"_\d+$", "", name)
 
 
 def teams_of(names: list[str]) -> list[str]:

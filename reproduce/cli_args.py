@@ -1,0 +1,122 @@
+"""The arguments the studies' subcommands share: seeds, ``--set`` overrides, counts, the
+results folder, the launcher; each parsed or refused with a message naming the flag."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from . import overrides
+from .protocol import SEEDS
+
+DEFAULT_SEEDS = f"{min(SEEDS)}-{max(SEEDS)}"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``0-9`` or ``0,3,5`` -> a sorted list of distinct non-negative seeds."""
+    seeds: set[int] = set()
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds.update(range(lo, hi + 1))
+            else:
+                seeds.add(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--seeds must look like '0-9' or '0,3,5', got {text!r}"
+        ) from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"--seeds must be non-negative, got {text!r}")
+    return sorted(seeds)
+
+
+def parse_set(items: list[str]) -> dict:
+    """``--set maddpg.batch_size=64 --set env.arena=open`` -> nested overrides (JSON values)."""
+    try:
+        return overrides.parse_set(items)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
+
+
+def choices(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
+    values = [v for v in text.split(",") if v]
+    bad = [v for v in values if v not in allowed]
+    if bad or not values:
+        raise SystemExit(f"{flag} must be a comma-separated subset of {allowed}, got {text!r}")
+    return values
+
+
+def positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
+def non_negative(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
+def results(p, what: str = "results folder") -> None:
+    p.add_argument("--results", type=Path, default=Path("results"), help=what)
+
+
+def jobs(p, default: int = 1) -> None:
+    p.add_argument("--jobs", type=positive, default=default, help="runs in parallel (processes)")
+
+
+def launcher(p) -> None:
+    p.add_argument(
+        "--launcher",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool of --jobs; ray: one Ray task per run",
+    )
+    p.add_argument("--address", default=None,
+                   help="Ray cluster to join (auto or HOST:PORT); default: a new one")  # fmt: skip
+
+
+def training(p) -> None:
+    """``--results`` and what changes the runs of ``train`` / ``all`` / ``status`` / ``eval``."""
+    results(p)
+    p.add_argument("--quick", action="store_true", help="minutes-long shrunken protocol")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field, e.g. mptnce.alpha=0.5")  # fmt: skip
+    p.add_argument("--device", default=None, help="torch device: cpu or cuda")
+    p.add_argument("--no-tensorboard", action="store_true",
+                   help="write no TensorBoard event files (<results>/tb/)")  # fmt: skip
+
+
+def check_results(path: Path) -> None:
+    """Before training: ``--results`` is a folder (or can become one) this process may write."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--results {path} is a file, not a folder")
+    probe = path if path.exists() else next((p for p in path.parents if p.exists()), Path("."))
+    if not os.access(probe, os.W_OK):
+        raise ValueError(f"--results {path}: {probe} is not writable")
+
+
+FLAGGED = {"experiment": "--experiment", "method": "--method", "seed": "--seed",
+           "quick": "--quick"}  # fmt: skip
+"""Config fields with a flag of their own: ``--set`` may not override them."""
+
+
+def check_set(overrides: dict, command: str) -> None:
+    taken = sorted(set(overrides) & set(FLAGGED))
+    if taken:
+        flags = ", ".join(FLAGGED[k] + ("s" if command != "train" and k != "quick" else "")
+                          for k in taken)  # fmt: skip
+        raise ValueError(f"--set may not override {taken}: use {flags} instead")

@@ -1,0 +1,143 @@
+"""Is the verdict a property of one reading? MPT-NCE under the readings the paper allows,
+each against the same MADDPG runs, on the calibrated scenes (``results/calibration/
+selection.json``: the scene readings the pre-registered calibration selected).
+
+Readings (REPRODUCIBILITY.md, "The readings grid"):
+
+- ``default``: D9 ``discounted``, D10 ``local``, D11 ``lookahead``, Table 3's numbers: the
+  calibrated protocol's own runs (``results/calibrated/runs``), its first five seeds;
+- ``own-masked``: D10 ``masked``, the paper's single θ^{Q'} for both Q' terms of Eq. 7;
+- ``literal-terminal``: D9 ``literal`` (Eq. 7 as printed, no γ) with the 25-step limit
+  treated as terminal (D15). Without D15 no step is terminal and the undiscounted target
+  grows without bound (α + δ = 1). D15 is a setting MADDPG shares, so this reading has
+  MADDPG runs of its own with D15;
+- ``no-lookahead``: D11 ``none``, Eq. 9's φ-term without the look-ahead gradient;
+- ``table3-strong``: α, δ, β, φ = 0.6, 0.4, 0.6, 0.4. The text fixes only that each pair
+  "balances" the other (Table 3's pairs sum to 1) and that β keeps Q's "main guiding
+  role" (β > φ); within those constraints this doubles both modules' weights (δ and φ
+  from 0.2 to 0.4), the largest change the text still supports.
+
+Runs of a reading other than ``default`` live in
+``<results>/robustness/<reading>/runs/<experiment>/<method>/seed<k>/``; ``--quick`` runs
+(a pipeline check) in ``<results>/robustness/quick/``, apart from every real run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ...store.runfolder import RunLog, finished_run
+
+SEEDS = (0, 1, 2, 3, 4)
+EXPERIMENTS = ("prediction", "tracking")
+
+
+@dataclass(frozen=True)
+class Reading:
+    name: str
+    ids: str
+    """The readings of REPRODUCIBILITY.md it selects."""
+    mptnce: dict[str, Any] = field(default_factory=dict)
+    """Overrides of ``MPTNCEConfig``."""
+    maddpg: dict[str, Any] = field(default_factory=dict)
+    """Overrides of ``MADDPGConfig`` both methods share (then MADDPG has runs of its own)."""
+
+
+READINGS = (
+    Reading("default", "D9 discounted, D10 local, D11 lookahead; Table 3"),
+    Reading("own-masked", "D10 masked", {"own_q": "masked"}),
+    Reading(
+        "literal-terminal",
+        "D9 literal + D15 terminal at step 25",
+        {"target_form": "literal"},
+        {"truncation_as_done": True},
+    ),  # fmt: skip
+    Reading("no-lookahead", "D11 none", {"policy_lookahead": "none"}),
+    Reading(
+        "table3-strong",
+        "Table 3 variant: α, δ, β, φ = 0.6, 0.4, 0.6, 0.4",
+        {"alpha": 0.6, "delta": 0.4, "beta": 0.6, "phi": 0.4},
+    ),  # fmt: skip
+)
+NAMES = tuple(r.name for r in READINGS)
+BY_NAME = {r.name: r for r in READINGS}
+
+
+def root(results: Path) -> Path:
+    return Path(results) / "robustness"
+
+
+def _config(
+    results: Path, reading: Reading, experiment: str, method: str, seed: int, is_quick: bool
+):
+    """A run's config and root; MADDPG without shared overrides is the calibrated
+    protocol's run (the same config, so the same folder and hash). ``is_quick``: the
+    ``--quick`` shrink of it (a pipeline check)."""
+    from ...run.config import ExperimentConfig, quick
+    from ..calibration.plan import calibrated_root, read_selection
+
+    chosen = read_selection(results)
+    if experiment not in chosen or chosen[experiment].get("provisional", True):
+        raise ValueError(
+            f"no final calibrated reading for {experiment} in selection.json "
+            "(reproduce calibrate table, after every calibration run has finished)"
+        )
+    cfg = ExperimentConfig(experiment=experiment, method=method, seed=seed,
+                           env=dict(chosen[experiment]["env"]))  # fmt: skip
+    over: dict[str, Any] = {}
+    if reading.maddpg:
+        over["maddpg"] = dict(reading.maddpg)
+    if method == "mptnce" and reading.mptnce:
+        over["mptnce"] = dict(reading.mptnce)
+    shared = reading.name == "default" or (method == "maddpg" and not reading.maddpg)
+    if is_quick:  # smoke runs never enter the real run folders (nor conflict with them)
+        cfg = quick(cfg)
+        where = root(results) / "quick" / ("calibrated" if shared else reading.name)
+        return (cfg if shared else cfg.with_overrides(over)), where
+    if shared:
+        return cfg, calibrated_root(results)
+    return cfg.with_overrides(over), root(results) / reading.name
+
+
+def plan(
+    results: Path,
+    readings: Sequence[str] = NAMES,
+    seeds: Sequence[int] = SEEDS,
+    is_quick: bool = False,
+) -> list[tuple]:
+    """``(config, root)`` of every run the readings need and do not share, seed-major
+    (each reading gets a seed of both experiments before any gets two). The ``default``
+    reading and the shared MADDPG runs are the calibrated protocol's."""
+    out, seen = [], set()
+    for s in seeds:
+        for name in readings:
+            reading = BY_NAME[name]
+            for e in EXPERIMENTS:
+                for m in ("maddpg", "mptnce"):
+                    cfg, where = _config(results, reading, e, m, s, is_quick)
+                    key = (cfg.hash(), str(where))
+                    if key not in seen:
+                        seen.add(key)
+                        out.append((cfg, where))
+    return out
+
+
+def reading_runs(
+    results: Path, reading: Reading, seeds: Sequence[int] = SEEDS, is_quick: bool = False
+) -> list[RunLog]:
+    """The finished runs a reading's verdicts rest on: its MPT-NCE runs and its MADDPG
+    baseline, ``seeds`` only (so every column rests on the same seeds)."""
+    from ...store.runfolder import run_folder
+
+    out = []
+    for e in EXPERIMENTS:
+        for m in ("maddpg", "mptnce"):
+            for s in seeds:
+                cfg, where = _config(results, reading, e, m, s, is_quick)
+                run = finished_run(run_folder(where, cfg), cfg.hash())
+                if run is not None:
+                    out.append(run)
+    return out

@@ -1,0 +1,149 @@
+"""The one-screen summary at the top of ``results/README.md``: the paper's five headline
+claims under the default reading, the calibrated reading, the readings grid and the
+standard benchmark, each cell a verdict with its %, and one figure of the same numbers.
+Every cell is read from the tables the pipeline wrote; nothing here is typed by hand."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from ..analysis.figures import save_figure
+from ..analysis.writers import md_table
+from ..protocol import BENCHMARKS
+from .calibration.report import ROWS, rate_cell, table_row, verdict_cell
+from .robustness.table import RATE_CLAIM
+
+CLAIMS = (("rate", "prediction", "overall", "prediction rate > 90%"),) + tuple(
+    (t, e, c, label) for t, e, c, label in ROWS
+)
+MEASURE = {"table4": "stable_reward", "table5": "stable_time"}
+
+
+def _grid_cell(rob: pd.DataFrame | None, table: str, e: str, c: str, label: str) -> str:
+    if rob is None:
+        return "not run"
+    claim = RATE_CLAIM if table == "rate" else label
+    sel = rob[rob["claim"] == claim]
+    if sel.empty:
+        return "missing"
+    n = int((sel["verdict"] == "reproduced").sum())
+    names = ", ".join(f"`{r}`" for r in sel.loc[sel["verdict"] == "reproduced", "reading"])
+    vals = sel["value"][pd.to_numeric(sel["value"], errors="coerce").notna()].astype(float)
+    unit = "" if table == "rate" else "%"
+    span = f"; {vals.min():.2f}{unit} to {vals.max():.2f}{unit}" if len(vals) else ""
+    return f"reproduced under **{n} of {len(sel)}** readings" + (f" ({names})" if n else "") + span
+
+
+def _bench_cell(bench: pd.DataFrame | None, table: str) -> str:
+    if bench is None:
+        return "not run"
+    if table == "rate":
+        return "n/a (no prediction task)"
+    sel = bench[(bench["curve"] == "overall") & (bench["measure"] == MEASURE[table])]
+    sel = sel[sel["scene"].isin(BENCHMARKS)]  # the table repeats the paper scenes' rows
+    return "; ".join(
+        f"{r['scene']}: {r['direction']} ({r['our_pct']:+.2f}%)" for _, r in sel.iterrows()
+    )
+
+
+def _read(path: Path) -> pd.DataFrame | None:
+    return pd.read_csv(path) if path.exists() else None
+
+
+def summary_section(
+    results_dir: Path,
+    default: dict[str, pd.DataFrame],
+    calibrated: dict[str, pd.DataFrame] | None,
+) -> list[str]:
+    """Markdown lines for the top of ``results/README.md`` (and ``fig_summary.png``);
+    ``calibrated``: the calibrated protocol's tables, ``None`` without them."""
+    results_dir = Path(results_dir)
+    rob = _read(results_dir / "robustness" / "table.csv")
+    bench = _read(results_dir / "benchmark" / "table.csv")
+    header = ["headline claim", "default reading", "calibrated reading"]
+    header += ["readings grid (calibrated scenes)", "standard benchmark (MPT-NCE vs MADDPG)"]
+    rows, points = [], []
+    for table, e, c, label in CLAIMS:
+        cells = [label]
+        for name, frames in (("default", default), ("calibrated", calibrated)):
+            if frames is None:
+                cells.append("not run")
+            elif table == "rate":
+                cells.append(rate_cell(frames["prediction_rate"]))
+            else:
+                r = table_row(frames[table], e, c)
+                cells.append(verdict_cell(r))
+                points.append((label, name, r["our_pct"], r["our_pct_lo"], r["our_pct_hi"],
+                               r["paper_pct"]))  # fmt: skip
+        cells += [_grid_cell(rob, table, e, c, label), _bench_cell(bench, table)]
+        rows.append(cells)
+    fig = summary_figure(points, rob, results_dir)
+    out = [
+        "## Summary: the paper's five headline claims",
+        "",
+        "Each cell is a verdict with MPT-NCE's % against MADDPG [95% CI] under the verdict "
+        "rules of [tables/table4.md](tables/table4.md) (prediction rate: the pooled rate "
+        "[interval]); the readings grid counts its readings' verdicts "
+        "([robustness/table.md](robustness/table.md)); the standard benchmark has no paper "
+        "claim, so it gives the direction ([benchmark/table.md](benchmark/table.md)). "
+        "Sections below give every row.",
+        "",
+        md_table(header, rows),
+    ]
+    if fig:
+        out += [f"![summary]({fig[0].relative_to(results_dir)})", ""]
+    return out
+
+
+def summary_figure(points: list, rob: pd.DataFrame | None, out_dir: Path) -> list[Path]:
+    """``fig_summary.png/.pdf``: per Table 4 / 5 headline claim, our % with its 95% CI
+    under the default and the calibrated reading and under each reading of the grid, the
+    paper's % as a black cross and 0 as a grey line."""
+    if not points:
+        return []
+    import seaborn as sns
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    labels = [label for _, _, _, label in ROWS]
+    grid = [] if rob is None else sorted(set(rob["reading"]) - {"default"})
+    series = ["default", "calibrated", *grid]
+    colors = dict(zip(series, sns.color_palette("colorblind", len(series)), strict=True))
+    fig = Figure(figsize=(9, 4.8), layout="constrained")
+    ax = fig.subplots()
+    step = len(series) + 1
+    for ci, label in enumerate(labels):
+        for si, name in enumerate(series):
+            if name in ("default", "calibrated"):
+                sel = [p for p in points if p[0] == label and p[1] == name]
+                if not sel:
+                    continue
+                _, _, v, lo, hi, paper = sel[0]
+            else:
+                r = rob[(rob["claim"] == label) & (rob["reading"] == name)]
+                if r.empty:
+                    continue
+                v, lo, hi = (float(r[k].iloc[0]) for k in ("value", "lo", "hi"))
+            if not math.isfinite(float(v)):
+                continue
+            ax.errorbar(v, ci * step + si, xerr=[[v - lo], [hi - v]], fmt="o", ms=4,
+                        capsize=2, color=colors[name])  # fmt: skip
+        paper = [p[5] for p in points if p[0] == label]
+        if paper:
+            ax.plot(paper[0], ci * step + (len(series) - 1) / 2, "x", color="black", ms=9, mew=2)
+    ax.axvline(0.0, color="grey", lw=0.8)
+    ax.set_xscale("symlog", linthresh=50)  # linear within +-50%, where the paper's are
+    ax.set_yticks([ci * step + (len(series) - 1) / 2 for ci in range(len(labels))])
+    ax.set_yticklabels(labels)
+    ax.invert_yaxis()
+    ax.set_xlabel("MPT-NCE vs MADDPG, % (95% CI; linear within +-50%, logarithmic beyond)")
+    ax.set_title("The paper's headline claims: its % (x) against ours")
+    handles = [Line2D([], [], color="black", marker="x", ls="", ms=8, mew=2, label="paper")]
+    handles += [Line2D([], [], color=colors[n], marker="o", ls="",
+                       label=n if n in ("default", "calibrated") else f"grid: {n}")
+                for n in series]  # fmt: skip
+    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8)
+    return save_figure(fig, out_dir, "fig_summary")
