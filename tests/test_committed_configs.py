@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 
 from reproduce.run.config import ExperimentConfig
-from reproduce.run.env_run import FOLDER as ENV_RUNS
 from reproduce.run.env_run import EnvRunConfig
+from reproduce.store.runfolder import ENV_RUNS
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 OTHER_TRAINERS = ("parl_crosscheck",)

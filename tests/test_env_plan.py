@@ -11,7 +11,7 @@ import pytest
 from reproduce.cli import main
 from reproduce.run import env_run
 from reproduce.run.describe import describe_env_run, factory_parameters
-from reproduce.store.runfolder import run_folder
+from reproduce.store.runfolder import ENV_RUNS, run_folder
 from tests.test_any_env import Toy
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -36,7 +36,7 @@ def _all(root, *extra):
 
 # ------------------------------------------------------------------ folders --------
 def test_the_committed_env_run_keeps_its_folder_and_hash():
-    folder = RESULTS / env_run.FOLDER / "mpe2.simple_spread_v3.parallel_env" / "maddpg" / "seed0"
+    folder = RESULTS / ENV_RUNS / "mpe2.simple_spread_v3.parallel_env" / "maddpg" / "seed0"
     stored = json.loads((folder / "config.json").read_text())
     want = stored.pop("config_hash")
     cfg = env_run.EnvRunConfig.from_dict(stored)
@@ -86,7 +86,7 @@ def test_train_env_runs_with_other_arguments_get_their_own_folders(tmp_path, cap
     assert main([*base, "--set", "env.steps=4"]) == 0
     assert main([*base, "--set", "env.steps=4", "--set", "env.tag=b"]) == 0
     out = [w for w in capsys.readouterr().out.split() if w.startswith(str(tmp_path))]
-    root = tmp_path / env_run.FOLDER
+    root = tmp_path / ENV_RUNS
     assert out == [str(root / name / "maddpg" / "seed0") for name in
                    ("tests.test_env_plan.toy", "tests.test_env_plan.toy@steps=4",
                     "tests.test_env_plan.toy@steps=4,tag=b")]  # fmt: skip
@@ -99,7 +99,7 @@ def test_train_env_runs_with_other_arguments_get_their_own_folders(tmp_path, cap
 def test_all_env_trains_the_plan_resumably_and_status_reports_it(tmp_path, capsys):
     assert main(["status", *_all(tmp_path, "--set", "env.steps=4")]) == 0
     out = capsys.readouterr().out
-    folder = tmp_path / env_run.FOLDER / "tests.test_env_plan.toy@steps=4"
+    folder = tmp_path / ENV_RUNS / "tests.test_env_plan.toy@steps=4"
     assert out == f"env runs in {folder}/\nfinished 0, partial 0, not started 2\n"
     assert main(["all", *_all(tmp_path, "--set", "env.steps=4")]) == 0
     out = capsys.readouterr().out
@@ -121,7 +121,7 @@ def test_all_env_trains_the_plan_resumably_and_status_reports_it(tmp_path, capsy
 def test_all_env_with_jobs_trains_in_the_process_pool(tmp_path, capsys):
     assert main(["all", *_all(tmp_path, "--set", "env.tag=pool", "--jobs", "2")]) == 0
     assert "env runs: 2 runs, 0 finished, 2 to train" in capsys.readouterr().out
-    folder = tmp_path / env_run.FOLDER / "tests.test_env_plan.toy@tag=pool"
+    folder = tmp_path / ENV_RUNS / "tests.test_env_plan.toy@tag=pool"
     assert sorted(p.parts[-3] for p in folder.glob("*/seed0/manifest.json")) == [
         "maddpg", "mptnce"]  # fmt: skip
 
@@ -140,7 +140,7 @@ def test_status_env_names_partial_and_conflicting_runs_by_their_folder(tmp_path,
     assert ": tests.test_env_plan.toy@steps=4/maddpg/seed0" in out
     assert main(["all", *_all(tmp_path, "--set", "env.steps=4", "--methods", "mptnce")]) == 0
     assert "env runs: 1 runs, 0 finished, 1 to train" in capsys.readouterr().out
-    assert json.loads((tmp_path / env_run.FOLDER / "tests.test_env_plan.toy@steps=4/mptnce/"
+    assert json.loads((tmp_path / ENV_RUNS / "tests.test_env_plan.toy@steps=4/mptnce/"
                        "seed0/manifest.json").read_text())["resumes"] == 1  # fmt: skip
 
 

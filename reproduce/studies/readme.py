@@ -11,6 +11,20 @@ from pathlib import Path
 from .reruns.compare import headline
 
 
+def sections(results_dir: Path, tables: dict, main: bool) -> tuple[list[str], list[str]]:
+    """``analysis.report.Sections``: above the protocol's verdicts, the main README's
+    summary (``main``: not another reading's README); below them, the calibration's and
+    every other study's sections."""
+    from .calibration.report import calibrated_tables, calibration_sections
+    from .summary import summary_section
+
+    calibrated = calibrated_tables(results_dir)
+    above = summary_section(results_dir, tables, calibrated) if main else []
+    return above, calibration_sections(results_dir, tables, calibrated) + study_sections(
+        results_dir
+    )
+
+
 def _body(path: Path) -> list[str]:
     """The table file without its title line."""
     lines = path.read_text().splitlines()

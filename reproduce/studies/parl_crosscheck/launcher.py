@@ -16,12 +16,13 @@ import sys
 import time
 from pathlib import Path
 
+from ... import protocol
 from ...parl_crosscheck import settings
 from ...store.identity import CHECKOUT
 from ...store.runfolder import read_manifest
 
 VENV = CHECKOUT / ".parl-venv"
-SEEDS = tuple(range(10))
+SEEDS = protocol.SEEDS
 THREAD_ENV = {
     "OMP_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
