@@ -50,28 +50,38 @@ def choices(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
     return values
 
 
-def positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
+def _at_least(low: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = low - 1
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
+        return value
+
+    return parse
 
 
-def non_negative(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return value
+positive, non_negative = _at_least(1), _at_least(0)
+
+
+def printed(paths) -> int:
+    """A step's written files, one a line; exit code 0."""
+    for path in paths:
+        print(path)
+    return 0
 
 
 def results(p, what: str = "results folder") -> None:
     p.add_argument("--results", type=Path, default=Path("results"), help=what)
+
+
+def results_only(sub, name: str, what: str):
+    """A subcommand whose one argument is ``--results``."""
+    p = sub.add_parser(name, help=what)
+    results(p)
+    return p
 
 
 def jobs(p, default: int = 1) -> None:

@@ -52,8 +52,9 @@ def _added(path: str) -> tuple[str, datetime]:
 
 
 def _first_with(text: str, path: str) -> tuple[str, datetime]:
-    """The first commit whose change to ``path`` added ``text``."""
-    sha = _git("log", "--reverse", "--format=%H", "-S", text, "--", path).split()[0]
+    """The first commit whose change to ``path`` (under any of its names) added ``text``."""
+    names = set(_git("log", "--follow", "--name-only", "--format=", "--", path).split())
+    sha = _git("log", "--reverse", "--format=%H", "-S", text, "--", *names).split()[0]
     return _commit(sha)
 
 

@@ -33,9 +33,7 @@ def handle_study(args, plan, table, allowed: tuple[str, ...], only_field: str) -
     if args.step == "train":
         cli_args.check_results(args.results)
     if args.step == "report":
-        for path in table.write(args.results, **kwargs):
-            print(path)
-        return 0
+        return cli_args.printed(table.write(args.results, **kwargs))
     runs = plan.plan(args.results, **kwargs)
     if args.step == "status":
         return status(runs, args.results)

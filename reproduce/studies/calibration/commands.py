@@ -30,15 +30,11 @@ def add_calibrate(sub):
 def handle_calibrate(args) -> int:
     step, results = args.step, args.results
     if step == "screen":
-        for path in calibration.screen(results):
-            print(path)
-        return 0
+        return cli_args.printed(calibration.screen(results))
     if step == "table":
         from .table import write_calibration
 
-        for path in write_calibration(results):
-            print(path)
-        return 0
+        return cli_args.printed(write_calibration(results))
     if step == "report":
         from ...analysis.report import make_all
         from ..readme import sections

@@ -7,15 +7,11 @@ from ... import cli_args
 
 
 def add_env_curves(sub):
-    p = sub.add_parser("env-curves", help="draw the curves of the --env runs "
-                       "(<results>/env_runs/<env>/fig_curves.png)")  # fmt: skip
-    cli_args.results(p)
-    return p
+    return cli_args.results_only(sub, "env-curves", "draw the curves of the --env runs "
+                                 "(<results>/env_runs/<env>/fig_curves.png)")  # fmt: skip
 
 
 def handle_env_curves(args) -> int:
     from .curves import draw_all
 
-    for path in draw_all(args.results):
-        print(path)
-    return 0
+    return cli_args.printed(draw_all(args.results))

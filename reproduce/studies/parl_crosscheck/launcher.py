@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from ... import protocol
+from ... import cli_args, protocol
 from ...parl_crosscheck import settings
 from ...store.identity import CHECKOUT
 from ...store.runfolder import read_manifest
@@ -117,9 +117,7 @@ def dispatch(args) -> int:
     if args.step == "report":  # main venv only: the analysis reads both sides' run folders
         from . import table as parl_crosscheck_table
 
-        for path in parl_crosscheck_table.write(args.results):
-            print(path)
-        return 0
+        return cli_args.printed(parl_crosscheck_table.write(args.results))
     return train(args.results, seeds, args.jobs, sets, args.venv or VENV)
 
 

@@ -193,42 +193,22 @@ REGENERATES = {
 }
 
 
-def _add_regenerate(sub, name: str):
-    p = sub.add_parser(name, help=REGENERATES[name])
-    cli_args.results(p)
-    return p
-
-
-def add_figures(sub):
-    return _add_regenerate(sub, "figures")
-
-
-def add_tables(sub):
-    return _add_regenerate(sub, "tables")
-
-
-def add_compare(sub):
-    return _add_regenerate(sub, "compare")
-
-
-def add_render(sub):
-    return _add_regenerate(sub, "render")
+add_figures, add_tables, add_compare, add_render = (
+    lambda sub, name=name: cli_args.results_only(sub, name, REGENERATES[name])
+    for name in REGENERATES
+)
 
 
 def handle_figures(args) -> int:
     from ...analysis.report import make_figures
 
-    for path in make_figures(Path(args.results) / "runs", Path(args.results)):
-        print(path)
-    return 0
+    return cli_args.printed(make_figures(Path(args.results) / "runs", Path(args.results)))
 
 
 def handle_tables(args) -> int:
     from ...analysis.report import make_tables
 
-    for path in make_tables(Path(args.results) / "runs", Path(args.results)):
-        print(path)
-    return 0
+    return cli_args.printed(make_tables(Path(args.results) / "runs", Path(args.results)))
 
 
 def handle_compare(args) -> int:
@@ -242,16 +222,12 @@ def handle_compare(args) -> int:
 def handle_render(args) -> int:
     from ...analysis.render_figures import render_paper_scenes
 
-    for path in render_paper_scenes(Path(args.results)):
-        print(path)
-    return 0
+    return cli_args.printed(render_paper_scenes(Path(args.results)))
 
 
 def add_check(sub):
-    p = sub.add_parser("check", help="read every run folder under --results once and list "
-                       "every problem in one pass (exit 0 none, 1 problems)")  # fmt: skip
-    cli_args.results(p)
-    return p
+    what = "read every run folder under --results once and list every problem in one pass "
+    return cli_args.results_only(sub, "check", what + "(exit 0 none, 1 problems)")
 
 
 def handle_check(args) -> int:
@@ -311,9 +287,7 @@ def add_demo(sub):
 
 
 def handle_demo(args) -> int:
-    for path in demo(args.out, args.seed):
-        print(path)
-    return 0
+    return cli_args.printed(demo(args.out, args.seed))
 
 
 def demo(out: Path, seed: int) -> list[Path]:

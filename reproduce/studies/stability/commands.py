@@ -28,9 +28,7 @@ def handle_stability(args) -> int:
     if args.step == "report":
         from . import report
 
-        for path in report.write(args.results):
-            print(path)
-        return 0
+        return cli_args.printed(report.write(args.results))
     from ...analysis.stability import StabilityRule
     from ...analysis.tables import compare_markdown, seed_metrics, table5
     from .fit import scene_runs
