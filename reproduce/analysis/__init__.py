@@ -1,2 +1,2 @@
-"""Analysing finished runs: metrics, statistics, tables, figures, verdicts and the README
-(nothing here trains; ``reproduce/run`` writes what these read)."""
+"""Analysing finished runs: metrics, statistics, Tables 4 / 5, figures, verdicts and the
+README writer (nothing here trains, and nothing here knows a study: ``reproduce/studies``)."""

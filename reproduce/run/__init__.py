@@ -1,2 +1,2 @@
-"""Running experiments: configs, training, the run store, evaluation, launchers, and the
-plans of the calibration and the studies (``reproduce/analysis`` reads what they write)."""
+"""Running experiments: configs, the loop, training, evaluation, resume and launchers; the
+runs are written through ``reproduce/store`` and read by ``reproduce/analysis``."""
