@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from reproduce.cli import build_parser, main, main_all
+from reproduce.run import worker
 from reproduce.run.config import ExperimentConfig, quick
 from reproduce.run.train import train
-from reproduce.studies.protocol import commands
 
 TRAIN = ["train", "--experiment", "prediction", "--method", "maddpg", "--quick"]
 
@@ -66,7 +66,7 @@ def test_interrupt_says_how_to_resume(monkeypatch, tmp_path, capsys):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(commands, "train_one", interrupted)
+    monkeypatch.setattr(worker, "train_one", interrupted)
     assert main([*TRAIN, "--results", str(tmp_path)]) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and "run the same command again to resume" in err

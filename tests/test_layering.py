@@ -241,3 +241,19 @@ def test_the_agents_package_exports_every_public_name_lazily():
     assert sorted(agents.__all__) == sorted(agents._WHERE)
     for name in agents.__all__:
         assert getattr(agents, name).__name__ == name or callable(getattr(agents, name))
+
+
+def test_building_the_parser_loads_no_study_code():
+    """``reproduce --help`` (every study's parser) imports each study's ``commands`` only:
+    what a verb runs is imported by its handler, so the parser loads neither torch, scipy
+    nor pandas, nor any module of ``run/``, ``analysis/`` or ``store/``."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from reproduce.cli import build_parser; build_parser(); "
+            "print(sorted({m if m.startswith('reproduce') else m.split('.')[0] for m in "
+            "sys.modules if m.split('.')[0] in ('torch', 'scipy', 'pandas') or m.startswith("
+            "('reproduce.run', 'reproduce.analysis', 'reproduce.store'))}))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, check=True)  # fmt: skip
+    assert out.stdout.strip() == "[]", out.stdout

@@ -15,6 +15,7 @@ from reproduce.cli import main_all
 from reproduce.protocol import EXPERIMENTS, METHODS, SEEDS
 from reproduce.run import cost
 from reproduce.studies.protocol import commands
+from reproduce.studies.protocol.plan import protocol
 from reproduce.studies.reruns import commands as reruns
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,11 +73,11 @@ def test_a_folder_without_runs_skips_the_comparison_without_failing(tmp_path, ca
 
 
 def test_the_cost_line_estimates_from_the_committed_twins_and_says_when_it_cannot():
-    plan = commands.protocol(EXPERIMENTS, METHODS, SEEDS, False, {})
+    plan = protocol(EXPERIMENTS, METHODS, SEEDS, False, {})
     line = cost.line(plan, 2)
     assert line.startswith("40 run(s) to train, 2 at a time")
     assert "from the 40 committed twin(s)' times" in line
-    quick = commands.protocol(EXPERIMENTS, METHODS, [0], True, {})
+    quick = protocol(EXPERIMENTS, METHODS, [0], True, {})
     assert "no estimate: no committed run" in cost.line(quick, 2)
     assert "more jobs than CPUs" in cost.line(plan, cost.cpus() + 1)
     assert cost.makespan([3.0, 1.0, 1.0, 1.0], 2) == 3.0
@@ -88,7 +89,7 @@ def test_the_readme_states_the_estimate_the_code_computes():
         r"\((\d+\.\d) h for the 40 runs two at a time", (ROOT / "README.md").read_text()
     )
     assert hours, "README.md no longer states the protocol's estimate"
-    line = cost.line(commands.protocol(EXPERIMENTS, METHODS, SEEDS, False, {}), 2)
+    line = cost.line(protocol(EXPERIMENTS, METHODS, SEEDS, False, {}), 2)
     assert f"estimated wall time {hours.group(1)} h" in line
 
 

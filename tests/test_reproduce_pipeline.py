@@ -19,7 +19,7 @@ from reproduce.cli import main, main_all
 from reproduce.run.config import ExperimentConfig, explain, quick
 from reproduce.run.train import RunConflict, train
 from reproduce.store.runfolder import run_folder
-from reproduce.studies.protocol.commands import resolve
+from reproduce.studies.protocol.plan import resolve
 
 pytestmark = pytest.mark.slow
 

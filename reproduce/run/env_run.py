@@ -135,7 +135,7 @@ def plan(
     spec: str, methods, seeds, is_quick: bool, overrides: dict, build: bool = False
 ) -> list[EnvRunConfig]:
     """``reproduce all --env`` / ``status --env``: every (method, seed) run of one env, seed
-    by seed (as ``reproduce.studies.protocol.commands.protocol`` orders the paper's). The factory is
+    by seed (as ``reproduce.studies.protocol.plan.protocol`` orders the paper's). The factory is
     imported first (``ValueError`` naming what is wrong); with ``build``, the env is built
     once under the plan's keyword arguments and its spaces checked, so that a bad ``--set
     env.KEY=VALUE`` is refused before any run, not once per run."""

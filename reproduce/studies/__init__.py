@@ -37,8 +37,8 @@ VERBS = (
 
 
 def commands(study: str):
-    """The study's ``commands`` module (imported on use: a study's torch stays out of
-    ``reproduce --help``)."""
+    """The study's ``commands`` module. It imports what its verbs run inside their handlers,
+    so building the parser (``reproduce --help``) loads no torch, scipy or pandas."""
     return importlib.import_module(f"{__name__}.{study}.commands")
 
 

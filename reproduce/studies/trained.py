@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 from .. import cli_args
-from ..run.launch import run_all, status
 
 
 def add_study(sub, name: str, what: str, subset: str):
@@ -25,6 +24,8 @@ def add_study(sub, name: str, what: str, subset: str):
 def handle_study(args, plan, table, allowed: tuple[str, ...], only_field: str) -> int:
     """``plan.plan(results, **kwargs)`` and ``table.write(results, **kwargs)``, where
     ``--only`` becomes the keyword ``only_field`` (a subset of ``allowed``)."""
+    from ..run.launch import run_all, status
+
     kwargs: dict = {"is_quick": args.quick}
     if args.seeds is not None:
         kwargs["seeds"] = args.seeds

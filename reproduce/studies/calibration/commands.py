@@ -4,8 +4,6 @@ calibrated protocol it selects."""
 from __future__ import annotations
 
 from ... import cli_args
-from ...run.launch import run_all, status
-from . import plan as calibration
 
 STEPS = ("screen", "train", "status", "table", "protocol", "protocol-status", "report")
 NOTE = ("**Calibrated reading**: the scene readings selected by the pre-registered "
@@ -28,6 +26,9 @@ def add_calibrate(sub):
 
 
 def handle_calibrate(args) -> int:
+    from ...run.launch import run_all, status
+    from . import plan as calibration
+
     step, results = args.step, args.results
     if step == "screen":
         return cli_args.printed(calibration.screen(results))

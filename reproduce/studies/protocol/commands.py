@@ -9,12 +9,6 @@ from pathlib import Path
 
 from ... import cli_args
 from ...protocol import EXPERIMENTS, FINAL_SCENES, METHODS, SCENES
-from ...run.launch import run_all, status
-from ...run.worker import train_one
-from ...store.runfolder import is_finished
-from .plan import protocol, resolve
-
-__all__ = ["protocol", "resolve", "run_all", "status", "train_one"]
 
 RUN_HELP = {"all": "run the whole protocol (resumable)", "status": "what is done, what remains",
             "eval": "re-evaluate finished runs"}  # fmt: skip
@@ -104,8 +98,11 @@ def handle_train(args) -> int:
         cfg = env_run.resolve(args.env, args.method, args.seed, args.quick, overrides)
         print(env_run.train_one(cfg, args.results))
         return 0
+    from ...run import worker
+    from .plan import resolve
+
     cfg = resolve(args.experiment, args.method, args.seed, args.quick, overrides)
-    print(train_one(cfg, args.results))
+    print(worker.train_one(cfg, args.results))
     return 0
 
 
@@ -124,6 +121,8 @@ def _plan(args) -> list:
     default = "0-1" if args.quick else cli_args.DEFAULT_SEEDS
     seeds = args.seeds or cli_args.parse_seeds(default)
     if env is None:
+        from .plan import protocol
+
         return protocol(experiments, methods, seeds, args.quick, overrides)
     from ...run import env_run
 
@@ -134,6 +133,8 @@ def _plan(args) -> list:
 
 
 def handle_all(args) -> int:
+    from ...run.launch import run_all
+
     plan = _plan(args)
     if args.address and args.launcher != "ray":
         raise ValueError("--address needs --launcher ray")
@@ -143,6 +144,8 @@ def handle_all(args) -> int:
 
 
 def handle_status(args) -> int:
+    from ...run.launch import status
+
     return status(_plan(args), args.results)
 
 
@@ -158,7 +161,7 @@ def eval_runs(plan: list, results: Path, scenes: int) -> int:
     from ...run.evaluate import evaluate
     from ...run.train import load_policy
     from ...store.atomic import atomic_write_json
-    from ...store.runfolder import run_folder
+    from ...store.runfolder import is_finished, run_folder
 
     skipped = 0
     for cfg in plan:

@@ -7,8 +7,6 @@ import json
 from pathlib import Path
 
 from ... import cli_args
-from ...store.atomic import atomic_write_bytes
-from . import compare as rc
 
 
 def add_verify_run(sub):
@@ -53,6 +51,9 @@ def add_compare_rerun(sub):
 
 def handle_compare_rerun(args) -> int:
     """Exit 0 if the rerun is consistent with the committed runs, else 1."""
+    from ...store.atomic import atomic_write_bytes
+    from . import compare as rc
+
     pairs = rc.pair(args.other, args.results)
     df = rc.compare(args.other, args.results, pairs)
     text = rc.markdown(df, args.other, rc.machines(pairs))
@@ -70,6 +71,9 @@ def rerun_step(results: Path, against: Path) -> str:
     """``compare-rerun`` of ``results`` against the committed ``against``, written to
     ``results/compare_rerun.md``; a screen saying why it was skipped where no finished run
     has a committed twin (a --quick run, another reading), never a failure."""
+    from ...store.atomic import atomic_write_bytes
+    from . import compare as rc
+
     out = Path(results) / RERUN_FILE
     if Path(results).resolve() == Path(against).resolve():
         return (f"rerun comparison skipped: --results {results} is the committed folder "
