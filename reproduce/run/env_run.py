@@ -207,16 +207,6 @@ def curve_members(names: list[str]) -> dict[str, np.ndarray]:
     return out
 
 
-def train_one(cfg: EnvRunConfig, results: Path, progress: bool = True) -> Path:
-    """``train`` in a process set up as ``reproduce train``'s (one torch thread, the heap
-    kept, a missing GPU refused before anything is written)."""
-    from .process import check_device, init_worker
-
-    check_device(cfg)
-    init_worker()
-    return train(cfg, results, progress=progress)
-
-
 def train(
     cfg: EnvRunConfig, results: Path, progress: bool = True, stop_after: int | None = None
 ) -> Path:

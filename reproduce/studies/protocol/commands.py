@@ -89,20 +89,18 @@ def _overrides(args) -> dict:
 
 
 def handle_train(args) -> int:
+    from ...run import worker
+
     overrides = _overrides(args)
     if (args.env is None) == (args.experiment is None):
         raise ValueError("train needs one of --experiment SCENE or --env MODULE:FACTORY")
     if args.env:
-        from ...run import env_run
-
-        cfg = env_run.resolve(args.env, args.method, args.seed, args.quick, overrides)
-        print(env_run.train_one(cfg, args.results))
-        return 0
-    from ...run import worker
-    from .plan import resolve
-
-    cfg = resolve(args.experiment, args.method, args.seed, args.quick, overrides)
-    print(worker.train_one(cfg, args.results))
+        from ...run.env_run import resolve
+    else:
+        from .plan import resolve
+    spec = args.env or args.experiment
+    print(worker.train_one(resolve(spec, args.method, args.seed, args.quick, overrides),
+                           args.results))  # fmt: skip
     return 0
 
 
@@ -115,8 +113,11 @@ def _plan(args) -> list:
                          f"subset of {','.join(EXPERIMENTS)}) or --env MODULE:FACTORY, not "
                          "both")  # fmt: skip
     given = args.experiments
-    experiments = cli_args.choices(",".join(EXPERIMENTS) if given is None else given,
-                                   EXPERIMENTS, "--experiments")  # fmt: skip
+    experiments = (
+        list(EXPERIMENTS)
+        if given is None
+        else cli_args.choices(given, EXPERIMENTS, "--experiments")
+    )
     methods = cli_args.choices(args.methods, METHODS, "--methods")
     default = "0-1" if args.quick else cli_args.DEFAULT_SEEDS
     seeds = args.seeds or cli_args.parse_seeds(default)
