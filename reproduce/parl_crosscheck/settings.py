@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..overrides import parse_set  # noqa: F401  (the launcher and driver use settings.parse_set)
-from ..store.runfolder import folder_state, read_config
+from ..store.runfolder import folder_state, other_config
 
 METHOD = "parl_maddpg"
 EXPERIMENT = "simple_tag"
@@ -142,15 +142,9 @@ def read_state(folder: Path, cfg: dict) -> str:
     """``finished``, ``unfinished`` (a config, no finished manifest: the driver resumes it
     from its ``resume.npz``, or restarts it from scratch where it has none), ``missing``;
     raises ``ValueError`` if the folder holds another config's run."""
-    state = folder_state(folder, cfg["config_hash"], resume="resume.npz")
-    if state == "missing":
-        return "missing"
+    state = folder_state(folder, cfg["config_hash"])
     if state == "other":
-        stored = read_config(Path(folder)).get("config_hash")
-        raise ValueError(
-            f"{folder} holds a run with config {stored}, not {cfg['config_hash']}; move it "
-            "away or choose another --results folder (finished runs are never overwritten)"
-        )
-    if state == "finished":
-        return "finished"
+        raise ValueError(other_config(folder, cfg["config_hash"]))
+    if state in ("missing", "finished"):
+        return state
     return "unfinished"

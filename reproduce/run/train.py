@@ -27,7 +27,14 @@ from ..store.atomic import atomic_save_npz, atomic_write_bytes, atomic_write_jso
 from ..store.identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, cpu_model
 from ..store.lock import require_folder, run_lock
 from ..store.manifest_paths import relative_command
-from ..store.runfolder import TEAMS, folder_state, read_config, run_folder, save_returns, teams_of
+from ..store.runfolder import (
+    TEAMS,
+    folder_state,
+    other_config,
+    run_folder,
+    save_returns,
+    teams_of,
+)
 from . import tensorboard_log
 from .checkpoint import RunState
 from .config import ExperimentConfig
@@ -52,12 +59,7 @@ def prepare(folder: Path, cfg: ExperimentConfig, create: bool = True) -> str:
     ``finished``. Raises ``RunConflict`` if the folder holds another config."""
     state = folder_state(folder, cfg.hash())
     if state == "other":
-        stored = read_config(folder).get("config_hash")
-        raise RunConflict(
-            f"{folder} holds a run with config {stored}, not {cfg.hash()}; "
-            "move it away or choose another --results folder (finished runs are never "
-            "overwritten)"
-        )
+        raise RunConflict(other_config(folder, cfg.hash()))
     if state != "missing":
         return state
     if create:

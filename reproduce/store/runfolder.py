@@ -163,19 +163,27 @@ def is_finished(folder: Path) -> bool:
     return m.exists() and read_manifest(folder).get("status") == "finished"
 
 
-def folder_state(folder: Path, config_hash: str, resume: str = "resume.pt") -> str:
+def folder_state(folder: Path, config_hash: str) -> str:
     """What a run folder holds for the config hashing to ``config_hash``: ``missing`` (no
-    ``config.json``), ``other`` (another config's run), ``finished``, ``resume`` (an
-    unfinished run with its ``resume`` checkpoint) or ``new`` (set up, nothing to resume)."""
+    ``config.json``), ``other`` (another config's run, ``other_config`` says which),
+    ``finished``, ``resume`` (an unfinished run with its ``resume.pt``) or ``new`` (set up,
+    nothing to resume)."""
     folder = Path(folder)
-    cfg_path = folder / "config.json"
-    if not cfg_path.exists():
+    if not (folder / "config.json").exists():
         return "missing"
     if read_config(folder).get("config_hash") != config_hash:
         return "other"
     if is_finished(folder):
         return "finished"
-    return "resume" if (folder / resume).exists() else "new"
+    return "resume" if (folder / "resume.pt").exists() else "new"
+
+
+def other_config(folder: Path, config_hash: str) -> str:
+    """Why a folder whose ``folder_state`` is ``other`` is refused to the config hashing to
+    ``config_hash``."""
+    stored = read_config(folder).get("config_hash")
+    return (f"{folder} holds a run with config {stored}, not {config_hash}; move it away or "
+            "choose another --results folder (finished runs are never overwritten)")  # fmt: skip
 
 
 def finished_run(folder: Path, config_hash: str) -> RunLog | None:
