@@ -133,7 +133,7 @@ def test_a_rerun_kept_inside_the_results_is_not_its_own_twin(tmp_path):
     _run(committed, 0)
     rerun = committed / "reruns" / "other-cpu"
     shutil.copytree(committed / "runs", rerun / "runs")
-    [(rerun_folder, twin)] = rerun_compare.pair(rerun, committed)
+    [(rerun_folder, twin)], _ = rerun_compare.pair(rerun, committed)
     assert twin == committed / "runs" / "tracking" / "maddpg" / "seed0"
     assert rerun_folder == rerun / "runs" / "tracking" / "maddpg" / "seed0"
 

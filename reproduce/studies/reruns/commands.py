@@ -54,7 +54,7 @@ def handle_compare_rerun(args) -> int:
     from ...store.atomic import atomic_write_bytes
     from . import compare as rc
 
-    pairs = rc.pair(args.other, args.results)
+    pairs, _ = rc.pair(args.other, args.results)
     df = rc.compare(args.other, args.results, pairs)
     text = rc.markdown(df, args.other, rc.machines(pairs))
     if args.out is not None:

@@ -57,28 +57,25 @@ RULES = (
 
 def pair(
     rerun_root: Path, committed_root: Path, lenient: bool = False
-) -> list[tuple[Path, Path]] | tuple[list[tuple[Path, Path]], list[Path]]:
-    """(rerun folder, committed folder) for every finished rerun, matched by config hash;
-    ``ValueError`` naming every rerun without a committed twin. A rerun folder inside the
-    committed one (``results/reruns/...``) is left out of the committed side, so no rerun
-    is its own twin, and so is every other ``reruns/`` folder there. ``lenient``: return
-    ``(pairs, reruns without a twin)`` instead of refusing (``reproduce-all --against``,
-    where a --quick run has no twin)."""
+) -> tuple[list[tuple[Path, Path]], list[Path]]:
+    """(rerun folder, committed folder) for every finished rerun, matched by config hash,
+    and the reruns without a committed twin; ``ValueError`` naming each of those unless
+    ``lenient`` (``reproduce-all --against``, where a --quick run has no twin). A rerun
+    folder inside the committed one (``results/reruns/...``) is left out of the committed
+    side, so no rerun is its own twin, and so is every other ``reruns/`` folder there."""
     reruns = finished_by_hash(rerun_root)
     committed = finished_by_hash(committed_root, skip=rerun_root, skip_reruns=True)
     if not reruns and not lenient:
         raise ValueError(f"no finished run under {rerun_root} (nothing to compare)")
     pairs = [(p, committed[h]) for h, p in reruns.items() if h in committed]
     lonely = [p for h, p in reruns.items() if h not in committed]
-    if lenient:
-        return pairs, lonely
-    if lonely:
+    if lonely and not lenient:
         hashes = {p: h for h, p in reruns.items()}
         raise ValueError(
             f"no committed run under {committed_root} has the config of: "
             + "; ".join(f"{p} (config_hash {hashes[p]})" for p in lonely)
         )
-    return pairs
+    return pairs, lonely
 
 
 def run_values(run: RunLog) -> dict[str, float]:
@@ -98,17 +95,6 @@ def run_values(run: RunLog) -> dict[str, float]:
     return out
 
 
-def _distance(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
-    """|mean(a) - mean(b)| in standard errors, row by row: the pooled sample's sd times
-    sqrt(1/n + 1/m) (0 where all values are equal). That scale is the same under every
-    split, so it orders a row's splits as the plain difference of means does; it puts the
-    rows, and groups of different n, on one scale for the max."""
-    n, m = a.shape[axis], b.shape[axis]
-    se = np.concatenate([a, b], axis=axis).std(axis=axis, ddof=1) * math.sqrt(1 / n + 1 / m)
-    d = np.abs(a.mean(axis=axis) - b.mean(axis=axis))
-    return np.divide(d, se, out=np.zeros_like(d), where=se > 0)
-
-
 def _at_least(null: np.ndarray, t: np.ndarray | float) -> np.ndarray:
     """The share of ``null`` at least ``t``, ties within rounding counted as equal."""
     t = np.asarray(t, dtype=float)
@@ -125,9 +111,15 @@ def _splits(n: int, total: int, label: str) -> tuple[np.ndarray, bool]:
     return np.argsort(rng.random((N_SPLITS, total)), axis=1)[:, :n], False
 
 
-def _group_null(x: np.ndarray, c: np.ndarray, label: str) -> tuple[np.ndarray, np.ndarray, bool]:
+def _group_null(
+    x: np.ndarray, c: np.ndarray, label: str
+) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray]:
     """Observed row distances, the max-over-rows distance under every split (or random
-    splits), and whether the enumeration was exact. ``x``: rows x n, ``c``: rows x m.
+    splits), whether the enumeration was exact, and each row's standard error. ``x``: rows
+    x n, ``c``: rows x m. A distance is |mean(a) - mean(b)| in standard errors: the pooled
+    sample's sd times sqrt(1/n + 1/m) (0 where all values are equal). That scale is the
+    same under every split, so it orders a row's splits as the plain difference of means
+    does; it puts the rows, and groups of different n, on one scale for the max.
 
     The splits are enumerated here rather than by ``scipy.stats.permutation_test``, which
     refuses a sample of one observation, and one rerun seed is a reviewer's usual case."""
@@ -136,9 +128,10 @@ def _group_null(x: np.ndarray, c: np.ndarray, label: str) -> tuple[np.ndarray, n
     idx, exact = _splits(n, n + m, label)
     picked = pooled[:, idx].sum(axis=-1)  # rows x splits
     diff = np.abs(picked / n - (pooled.sum(axis=1, keepdims=True) - picked) / m)
-    se = pooled.std(axis=1, ddof=1)[:, None] * math.sqrt(1 / n + 1 / m)
-    null = np.divide(diff, se, out=np.zeros_like(diff), where=se > 0).max(axis=0)
-    return _distance(x, c), null, exact
+    se = pooled.std(axis=1, ddof=1) * math.sqrt(1 / n + 1 / m)
+    null = np.divide(diff, se[:, None], out=np.zeros_like(diff), where=se[:, None] > 0)
+    d = np.abs(x.mean(axis=1) - c.mean(axis=1))
+    return np.divide(d, se, out=np.zeros_like(d), where=se > 0), null.max(axis=0), exact, se
 
 
 def _family_p(nulls: Sequence[tuple[np.ndarray, bool]], t: np.ndarray) -> np.ndarray:
@@ -162,10 +155,8 @@ def judge(
         qs = [q for q in mine[0] if all(q in v for v in mine) and all(q in v for v in ref)]
         x = np.array([[v[q] for v in mine] for q in qs], dtype=float)
         c = np.array([[v[q] for v in ref] for q in qs], dtype=float)
-        observed, null, exact = _group_null(x, c, label)
+        observed, null, exact, se = _group_null(x, c, label)
         nulls.append((null, exact))
-        se = np.concatenate([x, c], axis=1).std(axis=1, ddof=1)
-        se = se * math.sqrt(1 / x.shape[1] + 1 / c.shape[1])
         for i, q in enumerate(qs):
             rows.append({"group": label, "quantity": q, "seeds": x.shape[1],
                          "rerun_mean": float(x[i].mean()), "committed_mean": float(c[i].mean()),
@@ -189,7 +180,7 @@ def compare(
     rerun_root: Path, committed_root: Path, pairs: list[tuple[Path, Path]] | None = None
 ) -> pd.DataFrame:
     """One row per (group, quantity); ``pairs``: those of ``pair`` where already found."""
-    pairs = pair(rerun_root, committed_root) if pairs is None else pairs
+    pairs = pair(rerun_root, committed_root)[0] if pairs is None else pairs
     members: dict[Path, list[tuple[Path, Path]]] = {}
     for rerun, committed in pairs:
         members.setdefault(committed.parent, []).append((rerun, committed))
@@ -200,9 +191,9 @@ def compare(
         )
         label = str(group.relative_to(committed_root))
         reruns = [load_run(r) for r, _ in ms]
-        groups[label] = ([run_values(r) for r in reruns],
-                         [run_values(load_run(f)) for f in seeds_all])  # fmt: skip
-        same = [run_values(load_run(c)) for _, c in ms]
+        ref = {f: run_values(load_run(f)) for f in seeds_all}
+        groups[label] = ([run_values(r) for r in reruns], list(ref.values()))
+        same = [ref[c] if c in ref else run_values(load_run(c)) for _, c in ms]
         extra[label] = (",".join(str(r.seed) for r in reruns), same)
     df = judge(groups)
     if df.empty:
