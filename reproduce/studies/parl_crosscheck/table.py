@@ -112,13 +112,20 @@ def pooled_sd(a: np.ndarray, b: np.ndarray) -> float:
     return float(math.sqrt(((a.size - 1) * va + (b.size - 1) * vb) / (a.size + b.size - 2)))
 
 
+def side_values(by_side: dict[str, list[RunLog]]) -> dict[str, dict]:
+    """Each side's per-run stable rewards and times (``_values``), computed once for every
+    table of a report."""
+    return {side: _values(runs) for side, runs in by_side.items()}
+
+
 def crosscheck_table(
-    by_side: dict[str, list[RunLog]], pair: tuple[str, str] = MAIN
+    by_side: dict[str, list[RunLog]], pair: tuple[str, str] = MAIN, vals: dict | None = None
 ) -> pd.DataFrame:
     """Per measure and curve: both sides of ``pair`` (columns ``<side>_n``, ``_mean``, ...)
-    and the difference ``pair[0] - pair[1]`` with its interval, margin and verdict."""
+    and the difference ``pair[0] - pair[1]`` with its interval, margin and verdict;
+    ``vals``: ``side_values(by_side)`` where the caller has them."""
     a, b = pair
-    vals = {side: _values(by_side[side]) for side in pair}
+    vals = vals or {side: _values(by_side[side]) for side in pair}
     diff_key = "diff" if pair == MAIN else f"diff:{a}-{b}"  # MAIN keeps its first streams
     rows = []
     for measure in MEASURES:
@@ -206,14 +213,14 @@ def rule_timing(by_side: dict[str, list[RunLog]], commit: tuple[str, str] = RULE
     return f"committed in {sha} at {stamp} UTC, " + ", ".join(parts)
 
 
-def spread(by_side: dict[str, list[RunLog]]) -> str:
+def spread(by_side: dict[str, list[RunLog]], vals: dict | None = None) -> str:
     """The across-seed sd of each side's stable reward as a % of its mean, per curve, and
     what it means for a fixed 10% margin (a normal 95% interval's half-width)."""
     pct, n = {}, {}
     for side in SIDES:
-        vals = _values(by_side.get(side, []))
+        v = vals[side] if vals else _values(by_side.get(side, []))
         for curve in CURVES:
-            x = vals.get((curve, "stable_reward"), np.array([]))
+            x = v.get((curve, "stable_reward"), np.array([]))
             n[side] = x.size
             sd = np.std(x, ddof=1) if x.size > 1 else math.nan
             pct[side, curve] = 100 * sd / abs(x.mean()) if x.size > 1 and x.mean() else math.nan
@@ -357,6 +364,7 @@ def table_markdown(
     walls: pd.DataFrame,
     by_side: dict[str, list[RunLog]],
     control: dict[tuple[str, str], pd.DataFrame] | None = None,
+    vals: dict | None = None,
 ) -> str:
     speed = []
     for s in SIDES:
@@ -383,7 +391,7 @@ def table_markdown(
         "`simple_tag`, against our MADDPG (batched, simultaneous updates) on the same scene "
         "and settings (`results/benchmark/runs/simple_tag/maddpg/`), 25,000 episodes each.",
         "",
-        RULES.format(timing=rule_timing(by_side), spread=spread(by_side)),
+        RULES.format(timing=rule_timing(by_side), spread=spread(by_side, vals)),
         "",
         comparison_markdown(df),
         verdict_sentence(df),
@@ -440,9 +448,10 @@ def write(results: Path) -> list[Path]:
     by_side = side_runs(results)
     if not by_side["parl"]:
         raise ValueError(f"no finished PARL run under {results}/parl_crosscheck/runs")
-    df, walls = crosscheck_table(by_side), wall_times(by_side)
+    vals = side_values(by_side)
+    df, walls = crosscheck_table(by_side, vals=vals), wall_times(by_side)
     control = (
-        {pair: crosscheck_table(by_side, pair) for pair in CONTROL_PAIRS}
+        {pair: crosscheck_table(by_side, pair, vals) for pair in CONTROL_PAIRS}
         if CONTROL in by_side
         else {}
     )
@@ -450,7 +459,7 @@ def write(results: Path) -> list[Path]:
     paths = [out / "table.csv", out / "wall_times.csv", out / "table.md"]
     atomic_write_bytes(paths[0], csv_bytes(df))
     atomic_write_bytes(paths[1], csv_bytes(walls))
-    atomic_write_bytes(paths[2], table_markdown(df, walls, by_side, control).encode())
+    atomic_write_bytes(paths[2], table_markdown(df, walls, by_side, control, vals).encode())
     if control:
         paths.append(out / "table_control.csv")
         long = pd.concat(
