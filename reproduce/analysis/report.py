@@ -184,11 +184,10 @@ def _readable_paper_dir(results_dir: Path, paper_dir: Path) -> Path:
     local = above if not here.exists() and (above / "README.md").exists() else here
     if local.resolve() == paper_dir.resolve():
         return local
-    for src in sorted(paper_dir.glob("*")):
-        if src.is_file() and (
-            not (local / src.name).exists() or (local / src.name).read_bytes() != src.read_bytes()
-        ):
-            atomic_write_bytes(local / src.name, src.read_bytes())
+    for src in sorted(p for p in paper_dir.glob("*") if p.is_file()):
+        data, copy = src.read_bytes(), local / src.name
+        if not copy.exists() or copy.read_bytes() != data:
+            atomic_write_bytes(copy, data)
     return local
 
 
@@ -330,9 +329,8 @@ def _files_section(results_dir: Path, paper_dir: Path) -> list[str]:
         f"- [paper/]({paper_link}): the paper's numbers, transcribed",
     ]
     have = Path(results_dir) / "figures"
-    for stem in FIGURE_NAMES.values():
-        links = [f"[{ext.upper()}](figures/{stem}.{ext})" for ext in ("png", "pdf")
-                 if (have / f"{stem}.{ext}").exists()]  # fmt: skip
+    for stem, files in _existing_figures(results_dir).items():
+        links = [f"[{f.suffix[1:].upper()}](figures/{f.name})" for f in files]
         if links:
             out.append(f"- figures/{stem}: {', '.join(links)}")
     for files, what, links in RENDERED:

@@ -48,11 +48,11 @@ def _npz(path: Path, problems: list[str]) -> dict[str, np.ndarray] | None:
 
 def _recomputed_hash(cfg: dict) -> str | None:
     """The hash of the config's content, by the kind of run it is (None where unknown)."""
-    data = {k: v for k, v in cfg.items() if k != "config_hash"}
     if cfg.get("method") == "parl_maddpg":
         from ..parl_crosscheck.settings import config_hash
 
         return config_hash(cfg)
+    data = {k: v for k, v in cfg.items() if k != "config_hash"}
     if ":" in str(cfg.get("experiment", "")):
         from .env_run import EnvRunConfig
 
@@ -124,7 +124,7 @@ def _check_returns(z: dict, cfg: dict | None, man: dict | None, problems: list[s
     bad = int((~np.isfinite(r)).sum())
     if bad:
         problems.append(f"returns.npz: {bad} non-finite value(s) (NaN or inf)")
-    episodes = (man or {}).get("episodes", (cfg or {}).get("episodes") if man else None)
+    episodes = man.get("episodes", (cfg or {}).get("episodes")) if man else None
     if episodes is not None and r.shape[0] != episodes:
         problems.append(f"returns.npz: {r.shape[0]} episodes, but the finished run has "
                         f"{episodes}")  # fmt: skip

@@ -52,12 +52,13 @@ def line(configs: list, jobs: int, reference: Path = REFERENCE) -> str:
     if jobs > free:
         head += "; more jobs than CPUs: runs share cores and each takes longer"
     known = committed_times(reference) if Path(reference).is_dir() else {}
-    twins = [known[c.hash()] for c in configs if c.hash() in known]
+    hashes = [c.hash() for c in configs]
+    twins = [known[h] for h in hashes if h in known]
     if not twins:
         return f"{head}; no estimate: no committed run under {reference} has these configs"
     times = [t for t, _ in twins]
     mean = sum(times) / len(times)
-    filled = [known[c.hash()][0] if c.hash() in known else mean for c in configs]
+    filled = [known[h][0] if h in known else mean for h in hashes]
     wall = makespan(filled, jobs)
     machines = ", ".join(sorted({cpu for _, cpu in twins}))
     part = "" if len(twins) == n else f" ({n - len(twins)} without a twin taken at the mean)"
