@@ -19,10 +19,10 @@ from ..store.identity import CHECKOUT, code_identity, cpu_model
 from ..store.runfolder import save_returns, teams_of
 
 RESUME = "resume.npz"
-LEGACY_RESUME = "resume.pkl"
-"""The pickled checkpoint of drivers before ``resume.npz``: refused, never loaded."""
 """An unfinished run's state at its last checkpoint (``checkpoint.py``); removed when the
 run finishes."""
+LEGACY_RESUME = "resume.pkl"
+"""The pickled checkpoint of drivers before ``resume.npz``: refused, never loaded."""
 
 
 def utc_now() -> str:

@@ -106,7 +106,7 @@ def status(results: Path, seeds, sets: list[str]) -> int:
 
 
 def dispatch(args) -> int:
-    """``reproduce parl-crosscheck`` (``reproduce/cli.py``): ``--episodes N`` is
+    """``reproduce parl-crosscheck`` (``commands.handle_parl_crosscheck``): ``--episodes N`` is
     ``--set episodes=N``."""
     sets = list(args.set) + ([f"episodes={args.episodes}"] if args.episodes else [])
     seeds = SEEDS if args.seeds is None else args.seeds

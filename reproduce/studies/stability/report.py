@@ -1,4 +1,4 @@
-"""``reproduce stability report``: the fit of the stability rule (``stability_fit``), the
+"""``reproduce stability report``: the fit of the stability rule (``fit.py``), the
 Table 5 verdicts under every reading x scene reading, the selected rule's Table 5, and the
 noise of our window means, into ``results/stability/``."""
 
