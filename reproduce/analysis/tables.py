@@ -1,10 +1,5 @@
 """Tables 4 and 5 and the prediction rate: the paper's value beside ours, with a verdict.
-
-``write_tables(runs, out_dir)`` writes ``table4``, ``table5`` and ``prediction_rate`` as
-``.csv`` (fixed ``%.4f`` floats, ``#`` comment lines carrying the verdict rules) and
-``.md``, plus ``seed_metrics.csv`` (the per-seed values every number comes from). Same
-runs, same bytes: every interval is a seeded bootstrap (``stats.rng_for``).
-"""
+Same runs, same bytes: every interval is a seeded bootstrap (``stats.rng_for``)."""
 
 from __future__ import annotations
 
@@ -16,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..paper_numbers import PAPER_DIR, PaperRow, paper_table
+from ..paper_numbers import PAPER_DIR, paper_table
 from ..protocol import EXPERIMENTS, FINAL_SCENES, PAPER_SCENES
 from ..store.atomic import atomic_write_bytes
 from ..store.runfolder import RunLog
@@ -30,6 +25,11 @@ METHOD_LABEL = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}
 MIN_SEEDS = 3
 TOLERANCE_PP = 0.01
 """Percentage points: the paper prints two decimals, truncated or rounded (D25)."""
+COMPARED = {
+    "table4": ("stable_reward", metrics.pct_increase_reward, True),
+    "table5": ("stable_time", metrics.pct_increase_time, False),
+}
+"""Per table: the seed metric it compares, its percentage (D25), whether higher is better."""
 VERDICTS = ("reproduced", "direction only", "not reproduced", "inconclusive", "missing")
 
 VERDICT_RULES = (
@@ -114,23 +114,14 @@ def _values(sm: pd.DataFrame, experiment: str, method: str, curve: str, col: str
 
 
 # ------------------------------------------------------------------------ verdicts
-def verdict(
-    ci_low: float,
-    ci_high: float,
-    paper_pct: float,
-    n_new: int,
-    n_old: int,
-    tolerance: float = TOLERANCE_PP,
-    min_seeds: int = MIN_SEEDS,
-) -> str:
+def verdict(ci_low: float, ci_high: float, paper_pct: float, n_new: int, n_old: int) -> str:
     """One of ``VERDICTS`` under ``VERDICT_RULES`` (same words, same order)."""
     if n_new == 0 or n_old == 0:
         return "missing"
-    if n_new < min_seeds or n_old < min_seeds or not (math.isfinite(ci_low + ci_high)):
+    if min(n_new, n_old) < MIN_SEEDS or not math.isfinite(ci_low + ci_high):
         return "inconclusive"
-    side = 1.0 if paper_pct >= 0 else -1.0
-    excludes_zero = ci_low > 0 if side > 0 else ci_high < 0
-    contains_paper = ci_low - tolerance <= paper_pct <= ci_high + tolerance
+    excludes_zero = ci_low > 0 if paper_pct >= 0 else ci_high < 0
+    contains_paper = ci_low - TOLERANCE_PP <= paper_pct <= ci_high + TOLERANCE_PP
     if excludes_zero:
         return "reproduced" if contains_paper else "direction only"
     return "inconclusive" if contains_paper else "not reproduced"
@@ -149,17 +140,13 @@ def direction(ci_low: float, ci_high: float, n_new: int, n_old: int) -> str:
 
 # ------------------------------------------------------------------- Tables 4 and 5
 def _compare_table(
-    sm: pd.DataFrame,
-    paper: dict[tuple[str, str], PaperRow],
-    name: str,
-    col: str,
-    pct: Callable[[Any, Any], Any],
-    higher_is_better: bool,
-    rng_seed: int,
+    runs: Sequence[RunLog] | pd.DataFrame, name: str, paper_dir: Path, rng_seed: int
 ) -> pd.DataFrame:
+    sm = runs if isinstance(runs, pd.DataFrame) else seed_metrics(runs)
+    col, pct, higher_is_better = COMPARED[name]
     rows = []
     mode = metrics.PAPER_ROUNDING[name]
-    for (experiment, curve), p in paper.items():
+    for (experiment, curve), p in paper_table(name, paper_dir).items():
         row: dict[str, Any] = {
             "experiment": experiment,
             "curve": curve,
@@ -202,11 +189,7 @@ def table4(
     per method ``n``, ``mean``/``iqm`` with ``_lo``/``_hi`` 95% bootstrap bounds; ``our_pct``
     (D25, from the means) and its interval, ``prob_improvement``, ``verdict``.
     """
-    sm = runs if isinstance(runs, pd.DataFrame) else seed_metrics(runs)
-    paper = paper_table("table4", paper_dir)
-    return _compare_table(
-        sm, paper, "table4", "stable_reward", metrics.pct_increase_reward, True, rng_seed
-    )
+    return _compare_table(runs, "table4", paper_dir, rng_seed)
 
 
 def table5(
@@ -215,11 +198,7 @@ def table5(
     """Table 5 (stable training times in episodes, D22), laid out as ``table4`` plus
     ``<method>_unstable``: seeds whose curve never became stable (counted at their episode
     budget)."""
-    sm = runs if isinstance(runs, pd.DataFrame) else seed_metrics(runs)
-    paper = paper_table("table5", paper_dir)
-    return _compare_table(
-        sm, paper, "table5", "stable_time", metrics.pct_increase_time, False, rng_seed
-    )
+    return _compare_table(runs, "table5", paper_dir, rng_seed)
 
 
 # ------------------------------------------------------------------ prediction rate
@@ -259,8 +238,8 @@ def _prediction_row(
         row.update(successes=0, trials=0, pooled_rate=nan, cp_lo=nan, cp_hi=nan)
         row.update(seed_mean=nan, seed_lo=nan, seed_hi=nan, seed_min=nan, seed_max=nan)
         row.update(interval_lo=nan, interval_hi=nan)
-        row["verdict_over_90"] = "missing" if method == "mptnce" else "n/a (no paper claim)"
-        row["consistent_with_92"] = "missing" if method == "mptnce" else "n/a (no paper claim)"
+        missing = "missing" if method == "mptnce" else "n/a (no paper claim)"
+        row["verdict_over_90"] = row["consistent_with_92"] = missing
         return row
     k = sum(o[0] for o in obs)
     trials = sum(o[1] for o in obs)
@@ -385,12 +364,8 @@ def compare_markdown(df: pd.DataFrame, title: str, value_digits: int) -> str:
             pct += f" (text: {fmt_number(r['paper_pct_text'], 2)})"
         cells.append(pct)
         for m in METHODS:
-            cells.append(
-                interval_text(r[f"{m}_mean"], r[f"{m}_mean_lo"], r[f"{m}_mean_hi"], value_digits)
-            )
-            cells.append(
-                interval_text(r[f"{m}_iqm"], r[f"{m}_iqm_lo"], r[f"{m}_iqm_hi"], value_digits)
-            )
+            for s in (f"{m}_mean", f"{m}_iqm"):
+                cells.append(interval_text(r[s], r[f"{s}_lo"], r[f"{s}_hi"], value_digits))
             seeds = str(int(r[f"{m}_n"]))
             if f"{m}_unstable" in r and r[f"{m}_unstable"]:
                 seeds += f" ({int(r[f'{m}_unstable'])} never stable)"
@@ -422,17 +397,10 @@ def prediction_markdown(df: pd.DataFrame) -> str:
         )
     rules = "\n".join(f"- {line}" if i else line for i, line in enumerate(PREDICTION_RULES))
     lo, hi = metrics.clopper_pearson(92, 100)
-    note = (
-        f"The paper's own 92/100 has the Clopper-Pearson 95% interval [{lo:.3f}, {hi:.3f}]: "
-        "by itself it does not establish a rate above 90%.\n"
-    )
     return (
-        "# Prediction rate (Section 4.2, abstract)\n\n"
-        + rules
-        + "\n\n"
-        + note
-        + "\n"
-        + (md_table(header, rows))
+        f"# Prediction rate (Section 4.2, abstract)\n\n{rules}\n\n"
+        f"The paper's own 92/100 has the Clopper-Pearson 95% interval [{lo:.3f}, {hi:.3f}]: "
+        f"by itself it does not establish a rate above 90%.\n\n{md_table(header, rows)}"
     )
 
 
@@ -525,36 +493,30 @@ def write_tables(
     paper_dir: Path = PAPER_DIR,
     rng_seed: int = 0,
 ) -> dict[str, pd.DataFrame]:
-    """Write ``TABLE_FILES`` into ``out_dir``: ``table4``, ``table5``, ``prediction_rate``
-    (``.csv`` and ``.md``) and ``seed_metrics.csv``; return the frames by name."""
+    """Write ``TABLE_FILES`` into ``out_dir``; return the frames by name."""
     out_dir = Path(out_dir)
     frames = compute_tables(runs, paper_dir, rng_seed)
-    sm = frames["seed_metrics"]
     titles = {
         "table4": ("Table 4: stable reward values (D23)", 2),
         "table5": ("Table 5: stable training times in episodes (D22)", 0),
     }
-    notes: dict[str, Sequence[str]] = {}
-    for name, (title, digits) in titles.items():
-        atomic_write_bytes(out_dir / f"{name}.csv", csv_bytes(frames[name]))
-        md = compare_markdown(frames[name], title, digits)
-        atomic_write_bytes(out_dir / f"{name}.md", md.encode())
-        notes[f"{name}.csv"] = (f"{title}.", *VERDICT_RULES)
-    pr = frames["prediction_rate"]
-    atomic_write_bytes(out_dir / "prediction_rate.csv", csv_bytes(pr))
-    atomic_write_bytes(out_dir / "prediction_rate.md", prediction_markdown(pr).encode())
+    notes = {f"{name}.csv": (f"{title}.", *VERDICT_RULES) for name, (title, _) in titles.items()}
     notes["prediction_rate.csv"] = PREDICTION_RULES
-    atomic_write_bytes(out_dir / "seed_metrics.csv", csv_bytes(sm))
     notes["seed_metrics.csv"] = ("Per-seed values behind table4/table5 (D21-D23).",)
-    atomic_write_bytes(out_dir / "figure_verdicts.csv", csv_bytes(frames["figures"]))
     notes["figure_verdicts.csv"] = (FIGURE_RULES,)
-    atomic_write_bytes(out_dir / "curve_bands.csv", csv_bytes(frames["curve_bands"]))
     notes["curve_bands.csv"] = (
         "Figs. 5 and 9: window-mean curves, mean across seeds with 95% bootstrap band (D21).",
     )
-    atomic_write_bytes(out_dir / "runs.csv", csv_bytes(frames["runs"]))
     notes["runs.csv"] = (
         "One row per finished run, from its manifest.json (wall time in seconds).",
     )
+    for file in notes:
+        frame = "figures" if file == "figure_verdicts.csv" else file.removesuffix(".csv")
+        atomic_write_bytes(out_dir / file, csv_bytes(frames[frame]))
+    for name, (title, digits) in titles.items():
+        md = compare_markdown(frames[name], title, digits)
+        atomic_write_bytes(out_dir / f"{name}.md", md.encode())
+    md = prediction_markdown(frames["prediction_rate"])
+    atomic_write_bytes(out_dir / "prediction_rate.md", md.encode())
     atomic_write_bytes(out_dir / "README.md", _notes(notes))
     return frames
