@@ -7,9 +7,6 @@ no pyplot, so no global backend or figure state). Figures only draw what ``metri
 - Fig. 6 / Fig. 10: (a) stable training times (D22), (b) stable reward values (D23);
   bars = across-seed means with 95% bootstrap intervals, dots = seeds, black diamonds =
   the paper's Table 4/5 values.
-
-Every number drawn comes from ``tables.compute_tables`` (bands, means, intervals); the
-figures only format it.
 """
 
 from __future__ import annotations
@@ -26,7 +23,7 @@ from matplotlib.figure import Figure
 from ..paper_numbers import PAPER_DIR, paper_table
 from ..store.runfolder import RunLog
 from . import metrics
-from .tables import FIGURE_NAMES, METHOD_LABEL, METHODS, compute_tables, method_curves
+from .tables import FIGURE_NAMES, METHOD_LABEL, METHODS, method_curves
 
 PAPER_FIGURE = {"prediction": (5, 6), "tracking": (9, 10)}
 PANEL_TITLE = {"overall": "Overall", "detection": "Detection", "interference": "Interference"}
@@ -180,16 +177,10 @@ def fig_bars(
 
 
 def write_figures(
-    runs: Sequence[RunLog],
-    out_dir: Path,
-    paper_dir: Path = PAPER_DIR,
-    rng_seed: int = 0,
-    frames: dict[str, pd.DataFrame] | None = None,
+    runs: Sequence[RunLog], out_dir: Path, paper_dir: Path, frames: dict[str, pd.DataFrame]
 ) -> dict[str, list[Path]]:
     """Every figure that the runs allow, keyed by file stem (empty list: no runs), drawn
-    from ``frames`` (``tables.compute_tables`` of the same runs; computed if not given)."""
-    if frames is None:
-        frames = compute_tables(runs, paper_dir, rng_seed)
+    from ``frames`` (``tables.compute_tables`` of the same runs)."""
     out = {}
     for experiment in PAPER_FIGURE:
         out[FIGURE_NAMES[(experiment, "curves")]] = fig_curves(

@@ -15,7 +15,7 @@ from typing import Any
 import pandas as pd
 
 from ..paper_numbers import PAPER_DIR, paper_claims
-from ..protocol import EPISODES, PAPER_SCENES
+from ..protocol import EPISODES, EXPERIMENTS, PAPER_SCENES
 from ..store.atomic import atomic_write_bytes
 from ..store.runfolder import RunLog, finished_runs, read_config, read_manifest
 from . import metrics
@@ -32,7 +32,6 @@ from .tables import (
     write_tables,
 )
 
-PAPER_EPISODES = EPISODES
 Sections = Callable[[Path, dict, bool], tuple[list[str], list[str]]]
 """The studies' parts of a README: ``(results_dir, tables, main)`` -> the lines above the
 protocol's verdicts (the main README's summary) and those below them (each study's
@@ -46,37 +45,34 @@ HEADLINE = (
 )
 
 
-def _run_info(run: RunLog) -> dict[str, Any]:
-    info: dict[str, Any] = {"episodes": int(run.returns.shape[0]), "quick": False}
-    info["window"] = metrics.run_window(run)
-    if run.folder is not None:
-        folder = Path(run.folder)
-        cfg = read_config(folder) if (folder / "config.json").exists() else {}
-        man = read_manifest(folder) if (folder / "manifest.json").exists() else {}
-        command = json.dumps(man.get("command", ""))
-        info["quick"] = bool(cfg.get("quick")) or "--quick" in command
-    return info
+def _is_quick(run: RunLog) -> bool:
+    if run.folder is None:
+        return False
+    folder = Path(run.folder)
+    cfg = read_config(folder) if (folder / "config.json").exists() else {}
+    man = read_manifest(folder) if (folder / "manifest.json").exists() else {}
+    return bool(cfg.get("quick")) or "--quick" in json.dumps(man.get("command", ""))
 
 
 def _provenance(runs: Sequence[RunLog]) -> tuple[str, bool, bool]:
     """Markdown table of seeds/episodes/window per (experiment, method); quick?; short?"""
     rows, quick, short = [], False, False
-    for experiment in ("prediction", "tracking"):
+    for experiment in EXPERIMENTS:
         for method in METHODS:
             chosen = [r for r in runs if r.experiment == experiment and r.method == method]
             if not chosen:
                 rows.append(f"| {experiment} | {METHOD_LABEL[method]} | 0 | missing | | |")
                 continue
-            infos = [_run_info(r) for r in chosen]
-            eps = sorted({i["episodes"] for i in infos})
-            wins = sorted({i["window"] for i in infos})
+            eps = sorted({int(r.returns.shape[0]) for r in chosen})
+            wins = sorted({metrics.run_window(r) for r in chosen})
             seeds = ", ".join(str(s) for s in sorted(r.seed for r in chosen))
-            quick |= any(i["quick"] for i in infos)
-            short |= min(eps) < PAPER_EPISODES
+            these_quick = any(_is_quick(r) for r in chosen)
+            quick |= these_quick
+            short |= min(eps) < EPISODES
             rows.append(
                 f"| {experiment} | {METHOD_LABEL[method]} | {len(chosen)} ({seeds}) | "
                 f"{'/'.join(f'{e:,}' for e in eps)} | {'/'.join(str(w) for w in wins)} | "
-                f"{'yes' if any(i['quick'] for i in infos) else 'no'} |"
+                f"{'yes' if these_quick else 'no'} |"
             )
     head = "| experiment | method | seeds | episodes per run | window | --quick |\n"
     head += "|---|---|---|---|---|---|\n"
@@ -107,10 +103,6 @@ def _wall_times(manifests: pd.DataFrame) -> str:
 
 def _num(x: Any, digits: int = 2) -> str:
     return "NA" if x is None or not math.isfinite(float(x)) else f"{float(x):.{digits}f}"
-
-
-def _row(df: pd.DataFrame, experiment: str, curve: str) -> pd.Series:
-    return df[(df["experiment"] == experiment) & (df["curve"] == curve)].iloc[0]
 
 
 def _pct_cell(r: pd.Series) -> str:
@@ -211,7 +203,7 @@ def _header(results_dir, tables, runs, runs_root, paper_dir, note) -> list[str]:
         ]
     elif short:
         out += [
-            f"> **Runs are shorter than the paper's {PAPER_EPISODES:,} episodes (D5); "
+            f"> **Runs are shorter than the paper's {EPISODES:,} episodes (D5); "
             "stable times and rewards are not comparable with the paper's.**",
             "",
         ]
@@ -241,13 +233,14 @@ def _headline_section(tables, claims) -> list[str]:
     ]
     out += _prediction_claims(tables["prediction_rate"], claims)
     for claim_id, name, experiment, curve in HEADLINE:
-        c, r = claims[claim_id], _row(tables[name], experiment, curve)
+        df = tables[name]
+        r = df[(df["experiment"] == experiment) & (df["curve"] == curve)].iloc[0]
         paper = f"{_num(r['paper_pct'])}%"
         if r["paper_pct_text"] != r["paper_pct"]:
             paper += f" (text: {_num(r['paper_pct_text'])}%)"
         link = f"[{name} {experiment} {curve}](tables/{name}.md)"
         verdict = f"**{r['verdict']}** (direction: {r['direction']})"
-        out.append(f"| {c.claim} | {paper} | {_pct_cell(r)} | {verdict} | {link} |")
+        out.append(f"| {claims[claim_id].claim} | {paper} | {_pct_cell(r)} | {verdict} | {link} |")
     return out
 
 
@@ -313,9 +306,7 @@ def _count_section(tables) -> list[str]:
 
 
 def _files_section(results_dir: Path, paper_dir: Path) -> list[str]:
-    paper_link = _paper_link(results_dir, paper_dir)
-    out: list[str] = []
-    out += [
+    out = [
         "",
         "## Files",
         "",
@@ -326,7 +317,7 @@ def _files_section(results_dir: Path, paper_dir: Path) -> list[str]:
         "- [tables/seed_metrics.csv](tables/seed_metrics.csv): per-seed values (D21-D23)",
         "- [tables/runs.csv](tables/runs.csv): every run's commit, command, machine and "
         "wall time (from its manifest)",
-        f"- [paper/]({paper_link}): the paper's numbers, transcribed",
+        f"- [paper/]({_paper_link(results_dir, paper_dir)}): the paper's numbers, transcribed",
     ]
     have = Path(results_dir) / "figures"
     for stem, files in _existing_figures(results_dir).items():
@@ -393,7 +384,7 @@ def make_figures(
     runs allow) and, since they are cheap and the figures rest on them, the tables."""
     runs = _runs(runs_root)
     frames = write_tables(runs, Path(results_dir) / "tables", paper_dir, rng_seed)
-    written = write_figures(runs, Path(results_dir) / "figures", paper_dir, rng_seed, frames)
+    written = write_figures(runs, Path(results_dir) / "figures", paper_dir, frames)
     paths = [p for files in written.values() for p in files]
     return paths + [Path(results_dir) / "tables" / name for name in TABLE_FILES]
 
@@ -431,11 +422,7 @@ def make_all(
     runs = _runs(runs_root)
     results_dir = Path(results_dir)
     frames = write_tables(runs, results_dir / "tables", paper_dir, rng_seed)
-    figs = (
-        write_figures(runs, results_dir / "figures", paper_dir, rng_seed, frames)
-        if figures
-        else None
-    )
+    figs = write_figures(runs, results_dir / "figures", paper_dir, frames) if figures else None
     readme = write_results_readme(
         results_dir, frames, runs, figs, runs_root, paper_dir, note, sections
     )
