@@ -27,8 +27,6 @@ from ..store.runfolder import TEAMS, RunLog, read_config
 
 CURVES = ("overall", "detection", "interference")
 """Figure 5/9 panels (a), (b), (c) and the ``Curves`` column of Tables 4 and 5."""
-DEFAULT_WINDOW = WINDOW
-"""D21: PARL's ``STAT_RATE``."""
 BAND = 0.10
 """D22: Section 4.1's 10%."""
 REF_WINDOWS = 3
@@ -69,7 +67,7 @@ def interference_members(run: RunLog) -> str:
     return "red" if env.get("eq11_targets") == "red" else "all"
 
 
-def window_means(x: np.ndarray, window: int = DEFAULT_WINDOW) -> np.ndarray:
+def window_means(x: np.ndarray, window: int = WINDOW) -> np.ndarray:
     """Means over non-overlapping windows along the last axis (D21).
 
     ``x`` ``[..., episodes]`` -> ``[..., episodes // window]``; an incomplete last window
@@ -83,7 +81,7 @@ def window_means(x: np.ndarray, window: int = DEFAULT_WINDOW) -> np.ndarray:
     return x[..., : n * window].reshape(*x.shape[:-1], n, window).mean(axis=-1)
 
 
-def window_ends(n_windows: int, window: int = DEFAULT_WINDOW) -> np.ndarray:
+def window_ends(n_windows: int, window: int = WINDOW) -> np.ndarray:
     """Episode count at the end of each window, ``[n_windows]``: the x axis of Fig. 5/9."""
     return (np.arange(n_windows) + 1) * window
 
@@ -105,7 +103,7 @@ def stable_reward(means: np.ndarray, ref_windows: int = REF_WINDOWS) -> float:
 
 def stable_training_time(
     means: np.ndarray,
-    window: int = DEFAULT_WINDOW,
+    window: int = WINDOW,
     band: float = BAND,
     ref_windows: int = REF_WINDOWS,
 ) -> int | None:
@@ -136,19 +134,14 @@ def stable_training_time(
     return (k + 1) * int(window)
 
 
-def run_window(run: RunLog, default: int = DEFAULT_WINDOW) -> int:
-    """The window of a run: its config's ``window`` (or ``metrics.window``), else ``default``.
+def run_window(run: RunLog, default: int = WINDOW) -> int:
+    """The window of a run: its config's ``window``, else ``default``.
 
     A run too short for ``REF_WINDOWS`` complete windows (a ``--quick`` run without a
     ``window`` in its config) gets ``episodes // (REF_WINDOWS + 3)``, at least 1.
     """
-    window = None
-    cfg = _run_config(run)
-    if isinstance(cfg.get("window"), int):
-        window = cfg["window"]
-    elif isinstance(cfg.get("metrics"), Mapping) and isinstance(cfg["metrics"].get("window"), int):
-        window = cfg["metrics"]["window"]
-    window = int(window or default)
+    window = _run_config(run).get("window")
+    window = int(window or default) if isinstance(window, int) else int(default)
     episodes = int(np.asarray(run.returns).shape[0])
     if episodes // window < REF_WINDOWS:
         window = max(1, episodes // (REF_WINDOWS + 3))
@@ -227,19 +220,17 @@ def paper_rounding(x: float, mode: str = "truncate") -> float:
 
 
 # ------------------------------------------------------------------------------- D24
-def clopper_pearson(k: int, n: int, alpha: float = 0.05) -> tuple[float, float]:
-    """Exact (Clopper-Pearson) two-sided ``1 - alpha`` interval of a binomial rate k/n.
+def clopper_pearson(k: int, n: int) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) two-sided 95% interval of a binomial rate k/n.
 
-    ``lo = Beta(alpha/2; k, n-k+1)``, ``hi = Beta(1-alpha/2; k+1, n-k)``, with ``lo = 0``
+    ``lo = Beta(0.025; k, n-k+1)``, ``hi = Beta(0.975; k+1, n-k)``, with ``lo = 0``
     for ``k = 0`` and ``hi = 1`` for ``k = n``. 92/100 gives [0.848, 0.965] (D24).
     """
     k, n = int(k), int(n)
     if n < 1 or not 0 <= k <= n:
         raise ValueError(f"need 0 <= k <= n and n >= 1, got k={k}, n={n}")
-    if not 0 < alpha < 1:
-        raise ValueError(f"alpha must be in (0, 1), got {alpha}")
-    lo = 0.0 if k == 0 else float(beta.ppf(alpha / 2, k, n - k + 1))
-    hi = 1.0 if k == n else float(beta.ppf(1 - alpha / 2, k + 1, n - k))
+    lo = 0.0 if k == 0 else float(beta.ppf(0.025, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(0.975, k + 1, n - k))
     return lo, hi
 
 
@@ -273,17 +264,14 @@ def prediction_blocks(evaluation: Any) -> list[dict[str, Any]]:
     return found
 
 
-def prediction_rate(
-    evaluation: Any, alpha: float = 0.05, paper_scenes: int = PAPER_SCENES
-) -> list[dict[str, Any]]:
+def prediction_rate(evaluation: Any) -> list[dict[str, Any]]:
     """Prediction rates with Clopper-Pearson intervals, one dict per (scene count,
     definition): ``scenes``, ``definition``, ``successes``, ``rate``, ``ci_low``,
     ``ci_high`` (D24), largest scene count first.
 
     When several blocks have the same scene count, the last one (in key order) is kept.
-    If no block has
-    ``paper_scenes`` scenes but a larger one lists 0/1 per scene, its first
-    ``paper_scenes`` scenes give the paper-sized rate too.
+    If no block has ``PAPER_SCENES`` scenes but a larger one lists 0/1 per scene, its first
+    ``PAPER_SCENES`` scenes give the paper-sized rate too.
     """
     by_scenes: dict[int, dict[str, int]] = {}
     for block in prediction_blocks(evaluation):
@@ -293,19 +281,19 @@ def prediction_rate(
             if isinstance(value, list | tuple):
                 if len(value) != n:
                     raise ValueError(f"{definition}: {len(value)} outcomes for {n} scenes")
-                if n > paper_scenes and paper_scenes not in by_scenes:
-                    sub = by_scenes.setdefault(-paper_scenes, {})
-                    sub[str(definition)] = int(np.sum(value[:paper_scenes]))
+                if n > PAPER_SCENES and PAPER_SCENES not in by_scenes:
+                    sub = by_scenes.setdefault(-PAPER_SCENES, {})
+                    sub[str(definition)] = int(np.sum(value[:PAPER_SCENES]))
                 value = int(np.sum(value))
             counts[str(definition)] = int(value)
         by_scenes[n] = counts
-    derived = by_scenes.pop(-paper_scenes, None)
-    if derived is not None and paper_scenes not in by_scenes:
-        by_scenes[paper_scenes] = derived
+    derived = by_scenes.pop(-PAPER_SCENES, None)
+    if derived is not None and PAPER_SCENES not in by_scenes:
+        by_scenes[PAPER_SCENES] = derived
     out = []
     for n in sorted(by_scenes, reverse=True):
         for definition, k in by_scenes[n].items():
-            lo, hi = clopper_pearson(k, n, alpha)
+            lo, hi = clopper_pearson(k, n)
             out.append(
                 {
                     "scenes": n,

@@ -39,7 +39,6 @@ from . import metrics
 Reference = Literal["own_final", "overall_final", "range", "mean"]
 Entry = Literal["for_good", "stays"]
 REFERENCES = get_args(Reference)
-ENTRIES = get_args(Entry)
 Windows = Annotated[int, Strict(), Field(ge=1, le=25)]
 
 
@@ -119,7 +118,7 @@ def stable_time(
     means: np.ndarray,
     overall_means: np.ndarray,
     rule: StabilityRule = D22,
-    window: int = metrics.DEFAULT_WINDOW,
+    window: int = metrics.WINDOW,
 ) -> int | None:
     """Episodes to the stable state under ``rule``, or ``None`` if never reached.
 

@@ -128,16 +128,14 @@ def probability_of_improvement(
     return float(np.mean(diff > 0) + 0.5 * np.mean(diff == 0))
 
 
-def summarize(
-    x: np.ndarray, rng: np.random.Generator, n_boot: int = N_BOOT, alpha: float = ALPHA
-) -> dict[str, float]:
+def summarize(x: np.ndarray, rng: np.random.Generator) -> dict[str, float]:
     """Mean and IQM of ``x`` ``[seeds]``, each with its bootstrap interval, and ``n``."""
     x = _clean(x)
     if x.size == 0:
         nan = float("nan")
         return dict(n=0, mean=nan, mean_lo=nan, mean_hi=nan, iqm=nan, iqm_lo=nan, iqm_hi=nan)
-    m_lo, m_hi = bootstrap_ci(x, mean, n_boot, alpha, rng)
-    q_lo, q_hi = bootstrap_ci(x, iqm, n_boot, alpha, rng)
+    m_lo, m_hi = bootstrap_ci(x, mean, rng=rng)
+    q_lo, q_hi = bootstrap_ci(x, iqm, rng=rng)
     return dict(
         n=int(x.size),
         mean=float(x.mean()),
@@ -150,14 +148,14 @@ def summarize(
 
 
 def curve_band(
-    curves: np.ndarray, rng: np.random.Generator, n_boot: int = N_BOOT, alpha: float = ALPHA
+    curves: np.ndarray, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean across seeds and its bootstrap band per window: ``curves`` ``[seeds, windows]``
     -> ``(mean, lo, hi)``, each ``[windows]``. One resampling of seeds serves all windows."""
     curves = np.asarray(curves, dtype=np.float64)
     if curves.ndim != 2:
         raise ValueError(f"curves must be [seeds, windows], got shape {curves.shape}")
-    idx = rng.integers(0, curves.shape[0], size=(n_boot, curves.shape[0]))
-    boot = curves[idx].mean(axis=1)  # [n_boot, windows]
-    lo, hi = np.percentile(boot, [100 * alpha / 2, 100 * (1 - alpha / 2)], axis=0)
+    idx = rng.integers(0, curves.shape[0], size=(N_BOOT, curves.shape[0]))
+    boot = curves[idx].mean(axis=1)  # [N_BOOT, windows]
+    lo, hi = np.percentile(boot, [100 * ALPHA / 2, 100 * (1 - ALPHA / 2)], axis=0)
     return curves.mean(axis=0), lo, hi
