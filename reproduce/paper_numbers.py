@@ -56,6 +56,7 @@ def paper_table(name: str, paper_dir: Path = PAPER_DIR) -> dict[tuple[str, str],
         raise ValueError(f"name must be one of {sorted(VALUE_COLUMN)}, got {name!r}")
     rows = _read(Path(paper_dir) / f"{name}.csv")
     out: dict[tuple[str, str], PaperRow] = {}
+    col = VALUE_COLUMN[name]
     for old, new in zip(rows[0::2], rows[1::2], strict=True):
         key = (old["experiment"], old["curve"])
         if (new["experiment"], new["curve"]) != key or (old["method"], new["method"]) != (
@@ -63,7 +64,6 @@ def paper_table(name: str, paper_dir: Path = PAPER_DIR) -> dict[tuple[str, str],
             "mptnce",
         ):
             raise ValueError(f"{name}.csv: expected a MADDPG row then an MPT-NCE row for {key}")
-        col = VALUE_COLUMN[name]
         out[key] = PaperRow(
             experiment=key[0],
             curve=key[1],
@@ -78,14 +78,8 @@ def paper_table(name: str, paper_dir: Path = PAPER_DIR) -> dict[tuple[str, str],
 
 def paper_claims(paper_dir: Path = PAPER_DIR) -> dict[str, Claim]:
     """The headline claims of ``claims.csv``, keyed by ``claim_id``."""
-    out = {}
-    for r in _read(Path(paper_dir) / "claims.csv"):
-        out[r["claim_id"]] = Claim(
-            claim_id=r["claim_id"],
-            claim=r["claim"],
-            value=float(r["value"]) if r["value"] else None,
-            unit=r["unit"],
-            tested_by=r["tested_by"],
-            source=r["source"],
-        )
-    return out
+    rows = _read(Path(paper_dir) / "claims.csv")
+    return {
+        r["claim_id"]: Claim(**{**r, "value": float(r["value"]) if r["value"] else None})
+        for r in rows
+    }

@@ -42,32 +42,16 @@ def run_table(runs: Sequence[RunLog]) -> pd.DataFrame:
             continue
         m = read_manifest(Path(run.folder))
         hw = m.get("hardware", {})
-        rows.append(
-            {
-                "experiment": run.experiment,
-                "method": run.method,
-                "seed": run.seed,
-                "episodes": m.get("episodes"),
-                "learn_rounds": m.get("learn_rounds"),
-                "wall_time_s": m.get("wall_time_s"),
-                "commit": str(m.get("commit", ""))[:12],
-                "dirty": bool(m.get("dirty")),
-                "finished_commit": str(m.get("finished_commit", ""))[:12],
-                "finished_dirty": bool(m.get("finished_dirty")),
-                "started_utc": m.get("started_utc"),
-                "finished_utc": m.get("finished_utc"),
-                "resumes": m.get("resumes"),
-                "processor": hw.get("processor"),
-                # the torch kernels of its sittings (older manifests: not recorded); a run
-                # resumed on another kind is flagged here and still counted in the tables
-                "cpu_capability": hw.get("cpu_capability"),
-                "cpu_capability_changed": bool(m.get("cpu_capability_changed", False)),
-                "torch_threads": hw.get("torch_threads"),
-                "cpus": hw.get("cpus"),
-                "device": hw.get("device"),
-                "command": m.get("command", ""),
-            }
-        )
+        row = {"experiment": run.experiment, "method": run.method, "seed": run.seed}
+        row |= {k: m.get(k) for k in ("episodes", "learn_rounds", "wall_time_s")}
+        row |= {k: m.get(k) for k in ("started_utc", "finished_utc", "resumes")}
+        row |= {k: str(m.get(k, ""))[:12] for k in ("commit", "finished_commit")}
+        # cpu_capability: the torch kernels of its sittings (older manifests: not recorded);
+        # a run resumed on another kind is flagged (_changed) and still counted in the tables
+        row |= {k: bool(m.get(k)) for k in ("dirty", "finished_dirty", "cpu_capability_changed")}
+        row |= {k: hw.get(k) for k in ("processor", "cpu_capability", "torch_threads", "cpus")}
+        row |= {"device": hw.get("device"), "command": m.get("command", "")}
+        rows.append(row)
     df = pd.DataFrame(rows, columns=COLUMNS)
     return df.sort_values(["experiment", "method", "seed"], ignore_index=True)
 
