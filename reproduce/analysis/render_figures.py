@@ -146,13 +146,10 @@ def render_paper_scenes(results: Path) -> list[Path]:
             scene, mutation=dataclasses.replace(scene.mutation, enabled=False)
         )
         for fig, sc, want_mutation in (("fig7", off, False), ("fig8", scene, True)):
-            frames, mutated = _episode(agent, sc, SCENE_SEED)
-            used = SCENE_SEED
-            for seed in range(SCENE_SEED + 1, SCENE_SEED + 200):
-                if mutated == want_mutation or not want_mutation:
+            for used in range(SCENE_SEED, SCENE_SEED + 200):
+                frames, mutated = _episode(agent, sc, used)
+                if mutated or not want_mutation:
                     break
-                frames, mutated = _episode(agent, sc, seed)
-                used = seed
             picks = [frames[0], frames[len(frames) // 2], frames[-1]]
             note = "" if mutated == want_mutation else " (no mutation found in 200 scenes)"
             n = len(frames) - 1
