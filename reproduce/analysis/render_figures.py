@@ -15,7 +15,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image, ImageDraw, ImageFont
 
 from paper_env import VectorEnv
 from paper_env.render import render_frame
@@ -24,6 +24,7 @@ from paper_env.scenarios.paper import BLACK, BLUE, GRAY, PURPLE, RED
 from ..run.config import ExperimentConfig
 from ..run.train import load_policy
 from ..store.runfolder import finished_runs, read_config
+from .tables import METHOD_LABEL
 
 SCENE_SEED = 2022
 
@@ -58,8 +59,6 @@ KEY = (
 def _panel(frames: list[np.ndarray], path: Path, labels: list[str], title: str) -> Path:
     """Frames side by side with a title (figure, method, seed, scene), a readable label
     over each frame and the colour key under them."""
-    from PIL import ImageFont
-
     big, small = ImageFont.load_default(size=22), ImageFont.load_default(size=17)
     h, w = frames[0].shape[:2]
     top, bottom = 80, 46
@@ -84,8 +83,7 @@ def _panel(frames: list[np.ndarray], path: Path, labels: list[str], title: str) 
 
 
 def _who(run, scene_seed: int = SCENE_SEED) -> str:
-    method = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}[run.method]
-    return f"{method}, seed {run.seed}, scene seed {scene_seed}"
+    return f"{METHOD_LABEL[run.method]}, seed {run.seed}, scene seed {scene_seed}"
 
 
 STAGES = ("mid", "final")
