@@ -87,10 +87,10 @@ def window_ends(n_windows: int, window: int = WINDOW) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------- D22, D23
-def stable_reward(means: np.ndarray, ref_windows: int = REF_WINDOWS) -> float:
-    """D23: the stable reward value, the mean of the last ``ref_windows`` window means.
+def stable_reward(means: np.ndarray) -> float:
+    """D23: the stable reward value, the mean of the last ``REF_WINDOWS`` window means.
 
-    ``means`` ``[windows]``; with fewer windows than ``ref_windows`` all are used; NaN if
+    ``means`` ``[windows]``; with fewer windows than ``REF_WINDOWS`` all are used; NaN if
     there are none.
     """
     means = np.asarray(means, dtype=np.float64)
@@ -98,15 +98,10 @@ def stable_reward(means: np.ndarray, ref_windows: int = REF_WINDOWS) -> float:
         raise ValueError(f"means must be 1-D [windows], got shape {means.shape}")
     if means.size == 0:
         return math.nan
-    return float(means[-ref_windows:].mean())
+    return float(means[-REF_WINDOWS:].mean())
 
 
-def stable_training_time(
-    means: np.ndarray,
-    window: int = WINDOW,
-    band: float = BAND,
-    ref_windows: int = REF_WINDOWS,
-) -> int | None:
+def stable_training_time(means: np.ndarray, window: int = WINDOW, band: float = BAND) -> int | None:
     """D22: episodes needed to reach the stable state, or ``None`` if never reached.
 
     ``means`` ``[windows]`` are window means (``window_means``). ``ref`` is the stable
@@ -125,7 +120,7 @@ def stable_training_time(
         raise ValueError(f"means must be 1-D [windows], got shape {means.shape}")
     if means.size == 0:
         return None
-    ref = stable_reward(means, ref_windows)
+    ref = stable_reward(means)
     inside = np.abs(means - ref) <= band * abs(ref)
     if not inside[-1]:
         return None

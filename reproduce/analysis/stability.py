@@ -47,11 +47,7 @@ class StabilityRule:
     """One reading of the stability rule; the defaults are D22's."""
 
     reference: Reference = "own_final"
-    """D30: whose 10% is the band's half-width: the curve's own final value (D22), the
-    Overall curve's final value, the curve's range over training, its mean over training."""
     entry: Entry = "for_good"
-    """D31: ``for_good`` (D22): inside from the stable window to the end; ``stays``: the
-    first window that starts ``stay_windows`` consecutive windows inside."""
     stay_windows: Windows = 3
     """D31: how many consecutive windows ``stays`` needs (ignored by ``for_good``)."""
     smoothing: Windows = 1
@@ -169,13 +165,12 @@ class RunMetricsMemo:
     rule), for the fit and the grid, which read every run under each of the 24 readings."""
 
     def __init__(self) -> None:
-        self._memo: dict[tuple[int, int | None], tuple[object, dict]] = {}
+        self._memo: dict[int, tuple[object, dict]] = {}
 
-    def __call__(self, run, window: int | None = None) -> dict:
-        key = (id(run), window)
-        if key not in self._memo:  # the run is kept with its result, so its id stays its own
-            self._memo[key] = (run, metrics.run_metrics(run, window))
-        return self._memo[key][1]
+    def __call__(self, run) -> dict:
+        if id(run) not in self._memo:  # the run is kept with its result, so its id stays its own
+            self._memo[id(run)] = (run, metrics.run_metrics(run))
+        return self._memo[id(run)][1]
 
 
 def by_name(name: str) -> StabilityRule:

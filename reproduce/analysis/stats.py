@@ -29,7 +29,6 @@ def rng_for(seed: int, *names: str) -> np.random.Generator:
 
 
 def mean(x: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Arithmetic mean along ``axis``."""
     return np.mean(x, axis=axis)
 
 

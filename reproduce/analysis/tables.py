@@ -68,7 +68,6 @@ PREDICTION_RULES = (
 # ------------------------------------------------------------------------ per seed
 def seed_metrics(
     runs: Sequence[RunLog],
-    window: int | None = None,
     rule: StabilityRule | None = None,
     per_run: Callable[..., dict] = metrics.run_metrics,
 ) -> pd.DataFrame:
@@ -83,7 +82,7 @@ def seed_metrics(
     """
     rows = []
     for run in runs:
-        by_curve = per_run(run, window)
+        by_curve = per_run(run)
         for curve, m in by_curve.items():
             if rule is not None:
                 overall = by_curve["overall"]["means"]
