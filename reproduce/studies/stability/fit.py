@@ -31,7 +31,7 @@ HALVES = {"seeds 0-4": tuple(range(5)), "seeds 5-9": tuple(range(5, 10))}
 def scene_runs(results: Path) -> dict[str, list[RunLog]]:
     """The finished runs of each scene reading (both methods; the fit reads MADDPG's)."""
     roots = {"default": Path(results) / "runs", "calibrated": Path(results) / "calibrated/runs"}
-    return {k: finished_runs(v) if v.exists() else [] for k, v in roots.items()}
+    return {k: finished_runs(v) for k, v in roots.items()}  # a missing root: no runs
 
 
 def paper_maddpg(paper_dir: Path = PAPER_DIR) -> dict[tuple[str, str], float]:

@@ -18,7 +18,7 @@ from ...analysis.writers import csv_bytes, md_table
 from ...paper_numbers import PAPER_DIR, paper_table
 from ...store.atomic import atomic_write_bytes
 from ...store.runfolder import RunLog
-from .fit import ROWS, SCENE_READINGS, TOLERANCE, fit_table, scene_runs, selection
+from .fit import ROWS, SCENE_READINGS, TOLERANCE, _loss, fit_table, scene_runs, selection
 
 HEADLINE = {
     ("prediction", "overall"): "prediction ability (convergence), 23.52%",
@@ -26,10 +26,6 @@ HEADLINE = {
 }
 NOISE_TAIL = 3000
 """Episodes at the end of training whose spread gives a window mean's sampling error."""
-
-
-def root(results: Path) -> Path:
-    return Path(results) / "stability"
 
 
 def verdict_grid(
@@ -262,10 +258,6 @@ def summary_lines(df: pd.DataFrame, fit: pd.DataFrame, chosen: dict) -> list[str
     return out
 
 
-def _loss(fit: pd.DataFrame, scene: str, rule: str) -> float:
-    return float(fit[(fit["scene"] == scene) & (fit["rule"] == rule)]["loss"].iloc[0])
-
-
 def write(results: Path, paper_dir: Path = PAPER_DIR) -> list[Path]:
     """Every file of ``results/stability/`` but the pre-registration."""
     by_scene = scene_runs(results)
@@ -274,7 +266,7 @@ def write(results: Path, paper_dir: Path = PAPER_DIR) -> list[Path]:
     chosen = selection(by_scene, fit, paper_dir, per_run)
     df = verdict_grid(by_scene, chosen, per_run)
     noise = noise_table(by_scene, paper_dir)
-    out = root(results)
+    out = Path(results) / "stability"
     out.mkdir(parents=True, exist_ok=True)
     paper = {r: float(paper_table("table5", paper_dir)[r].maddpg) for r in ROWS}
     files = {
