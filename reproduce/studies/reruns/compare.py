@@ -5,19 +5,12 @@ your own machine").
 
 A rerun on another CPU type is not a copy of the committed run (its last bits part from
 the first episodes, and training amplifies them), but a new draw from the same
-distribution over seeds. So the question per group (same experiment, method and reading:
-the folder that holds the seeds) is whether its n rerun seeds and its m committed seeds
-could be one sample: a two-sample permutation test (every
-split of the n + m runs into n and m, or 9,999 seeded random splits where there are more).
-A group's rows are measured on the same runs, so one split is applied to all of them at
-once, and the overall decision is a max-T test (Westfall and Young's single-step method):
-the largest row difference, in standard errors, against the same
-largest value under every split; groups are independent runs, so their null laws
-multiply. A row differs when its family-wise p-value is at most 5%, and the whole rerun
-differs when any row does: a draw from the committed distribution is called 'differs' at
-most 5% of the time, however many rows there are and however they correlate. Config
-hashes decide what is compared with what: a rerun whose hash no committed run has is
-refused by name.
+distribution over seeds. So per group (same experiment, method and reading: the folder
+that holds the seeds) a two-sample permutation test asks whether its n rerun seeds and m
+committed seeds could be one sample, and a max-T test (Westfall and Young's single-step
+method) makes one decision over all rows, however many there are and however they
+correlate; ``RULES`` (printed with every output) states both. Config hashes decide what is
+compared with what: a rerun whose hash no committed run has is refused by name.
 """
 
 from __future__ import annotations
@@ -70,10 +63,9 @@ def pair(
     pairs = [(p, committed[h]) for h, p in reruns.items() if h in committed]
     lonely = [p for h, p in reruns.items() if h not in committed]
     if lonely and not lenient:
-        hashes = {p: h for h, p in reruns.items()}
         raise ValueError(
             f"no committed run under {committed_root} has the config of: "
-            + "; ".join(f"{p} (config_hash {hashes[p]})" for p in lonely)
+            + "; ".join(f"{p} (config_hash {h})" for h, p in reruns.items() if h not in committed)
         )
     return pairs, lonely
 

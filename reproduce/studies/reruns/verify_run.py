@@ -74,18 +74,16 @@ def compare_returns(committed: np.ndarray, rerun: np.ndarray) -> dict[str, Any]:
     return out
 
 
-def this_machine() -> dict[str, Any]:
-    from ...run.train import provenance
-
-    p = provenance()
-    return {"hardware": p["hardware"], "versions": p["versions"]}
+def _machine(record: dict) -> dict[str, Any]:
+    """The hardware and versions a manifest (or this machine's provenance) records."""
+    return {k: record.get(k, {}) for k in ("hardware", "versions")}
 
 
 def verify(folder: Path, episodes: int | None = None, scratch: Path | None = None) -> dict:
     """Retrain ``folder``'s run for ``episodes`` (default ``default_episodes``) into
     ``scratch`` (a temporary folder by default) and compare its returns with the committed
     ones; returns the comparison and both machines' hardware and versions."""
-    from ...run.train import train
+    from ...run.train import provenance, train
 
     folder = Path(folder)
     cfg = load_config(folder)
@@ -99,15 +97,12 @@ def verify(folder: Path, episodes: int | None = None, scratch: Path | None = Non
         with contextlib.redirect_stdout(sys.stderr):  # progress lines; stdout is the verdict
             out_folder = train(short, results, progress=False)
         rerun = np.asarray(load_run(out_folder).returns)
-        if scratch is None:
-            out_folder = None
-    manifest = read_manifest(folder)
     return {
         "run": str(folder),
-        "rerun_folder": None if out_folder is None else str(out_folder),
+        "rerun_folder": None if scratch is None else str(out_folder),
         **compare_returns(committed, rerun),
-        "committed": {k: manifest.get(k, {}) for k in ("hardware", "versions")},
-        "here": this_machine(),
+        "committed": _machine(read_manifest(folder)),
+        "here": _machine(provenance()),
     }
 
 
@@ -120,12 +115,9 @@ def against(folder: Path, rerun: Path) -> dict:
         raise ValueError(f"--against {rerun} holds another config ({other.hash()}) than "
                          f"{folder} ({cfg.hash()})")  # fmt: skip
     committed, again = np.asarray(load_run(folder).returns), np.asarray(load_run(rerun).returns)
-    sides = {}
-    for side, f in (("committed", folder), ("here", rerun)):
-        m = read_manifest(f)
-        sides[side] = {k: m.get(k, {}) for k in ("hardware", "versions")}
     return {"run": str(folder), "rerun_folder": str(rerun), **compare_returns(committed, again),
-            **sides, "here_is": "rerun"}  # fmt: skip
+            "committed": _machine(read_manifest(folder)), "here": _machine(read_manifest(rerun)),
+            "here_is": "rerun"}  # fmt: skip
 
 
 def report(result: dict) -> str:
