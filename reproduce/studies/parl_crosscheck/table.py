@@ -1,17 +1,15 @@
 """``reproduce parl-crosscheck report``: PARL 2.2.1's own MADDPG against our port on the
 same ``simple_tag`` (``reproduce/parl_crosscheck/``), per team and for all agents: D23
-stable reward and D22 stable time, each side's mean with its interval, the difference
-with its interval, an equivalence verdict; both sides' curves in one figure; and both
-sides' wall times, side by side, with the speed ratio.
+stable reward and D22 stable time under the equivalence rule ``RULES``, both sides' curves,
+and both sides' wall times with the speed ratio.
 
 Ours are the standard benchmark's MADDPG runs of ``simple_tag`` (PARL's settings, the
-same env config), reused as they are. The verdict rule, ``RULES``, was committed in
-``RULE_COMMIT`` while the first two PARL runs trained, before either finished, and after our
-side's runs had finished; the report states when from the manifests (``rule_timing``), and
-the spread it quotes from the runs (``spread``). Where the control's runs exist (ours in
-PARL's update order, ``reproduce/studies/parl_crosscheck/control.py``), the same rule compares PARL
-with them and them with ours, in a section of its own (``table_control.csv``); without them
-the rest of every output is what it was before the control existed.
+same env config), reused as they are. ``RULES`` was committed in ``RULE_COMMIT`` while the
+first two PARL runs trained, before either finished, and after ours had finished; the
+report states when from the manifests (``rule_timing``). Where the control's runs exist
+(ours in PARL's update order, ``control.py``), the same rule compares PARL with them and them
+with ours in a section of its own (``table_control.csv``); without them every other output
+is what it was before the control existed.
 """
 
 from __future__ import annotations
@@ -62,20 +60,13 @@ both against the history where it is at hand)."""
 
 def side_runs(results: Path) -> dict[str, list[RunLog]]:
     """Each side's finished runs; the control's key only where it has a finished run."""
-    results = Path(results)
-    parl = results / "parl_crosscheck" / "runs"
-    ours = results / "benchmark" / "runs"
-    control = results / "parl_crosscheck" / "control" / "runs"
+    results = Path(results)  # finished_runs of a missing folder: none
+    ours = finished_runs(results / "benchmark" / "runs")
     out = {
-        "parl": [r for r in finished_runs(parl)] if parl.exists() else [],
-        "ours": [
-            r
-            for r in (finished_runs(ours) if ours.exists() else [])
-            if r.experiment == "simple_tag" and r.method == "maddpg"
-        ],
+        "parl": finished_runs(results / "parl_crosscheck" / "runs"),
+        "ours": [r for r in ours if r.experiment == "simple_tag" and r.method == "maddpg"],
     }
-    seq = list(finished_runs(control)) if control.exists() else []
-    if seq:
+    if seq := finished_runs(results / "parl_crosscheck" / "control" / "runs"):
         out[CONTROL] = seq
     return out
 
@@ -112,18 +103,12 @@ def pooled_sd(a: np.ndarray, b: np.ndarray) -> float:
     return float(math.sqrt(((a.size - 1) * va + (b.size - 1) * vb) / (a.size + b.size - 2)))
 
 
-def side_values(by_side: dict[str, list[RunLog]]) -> dict[str, dict]:
-    """Each side's per-run stable rewards and times (``_values``), computed once for every
-    table of a report."""
-    return {side: _values(runs) for side, runs in by_side.items()}
-
-
 def crosscheck_table(
     by_side: dict[str, list[RunLog]], pair: tuple[str, str] = MAIN, vals: dict | None = None
 ) -> pd.DataFrame:
     """Per measure and curve: both sides of ``pair`` (columns ``<side>_n``, ``_mean``, ...)
     and the difference ``pair[0] - pair[1]`` with its interval, margin and verdict;
-    ``vals``: ``side_values(by_side)`` where the caller has them."""
+    ``vals``: each side's ``_values`` where the caller has them."""
     a, b = pair
     vals = vals or {side: _values(by_side[side]) for side in pair}
     diff_key = "diff" if pair == MAIN else f"diff:{a}-{b}"  # MAIN keeps its first streams
@@ -180,11 +165,6 @@ def _seeds(seeds: list[int]) -> str:
     return " and ".join(parts[0].split(", ")) if len(seeds) == 2 else ", ".join(parts)
 
 
-def _times(run: RunLog) -> tuple[str | None, str | None]:
-    m = read_manifest(Path(run.folder))
-    return m.get("started_utc"), m.get("finished_utc")
-
-
 WHOSE = {"ours": "our side's", "parl": "PARL's"}
 
 
@@ -197,7 +177,8 @@ def rule_timing(by_side: dict[str, list[RunLog]], commit: tuple[str, str] = RULE
         runs = by_side.get(side, [])
         when = {"done": [], "running": [], "after": [], "unknown": []}
         for run in runs:
-            start, end = _times(run)
+            m = read_manifest(Path(run.folder))
+            start, end = m.get("started_utc"), m.get("finished_utc")
             key = ("unknown" if not start or not end else "after" if start > at
                    else "running" if end > at else "done")  # fmt: skip
             when[key].append(int(run.seed))
@@ -213,14 +194,14 @@ def rule_timing(by_side: dict[str, list[RunLog]], commit: tuple[str, str] = RULE
     return f"committed in {sha} at {stamp} UTC, " + ", ".join(parts)
 
 
-def spread(by_side: dict[str, list[RunLog]], vals: dict | None = None) -> str:
+def spread(vals: dict[str, dict]) -> str:
     """The across-seed sd of each side's stable reward as a % of its mean, per curve, and
-    what it means for a fixed 10% margin (a normal 95% interval's half-width)."""
+    what it means for a fixed 10% margin (a normal 95% interval's half-width); ``vals``: each
+    side's ``_values``."""
     pct, n = {}, {}
     for side in SIDES:
-        v = vals[side] if vals else _values(by_side.get(side, []))
         for curve in CURVES:
-            x = v.get((curve, "stable_reward"), np.array([]))
+            x = vals[side].get((curve, "stable_reward"), np.array([]))
             n[side] = x.size
             sd = np.std(x, ddof=1) if x.size > 1 else math.nan
             pct[side, curve] = 100 * sd / abs(x.mean()) if x.size > 1 and x.mean() else math.nan
@@ -275,6 +256,11 @@ def _f(x: float, digits: int = 2) -> str:
     return f"{x:,.0f}" if abs(x) >= 100 else f"{x:.{digits}f}"
 
 
+def _ci(r: pd.Series, key: str) -> str:
+    """``r[key]`` with its interval, ``[<key>_lo, <key>_hi]``."""
+    return f"{_f(r[key])} [{_f(r[f'{key}_lo'])}, {_f(r[f'{key}_hi'])}]"
+
+
 def comparison_markdown(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
     """One comparison's table: each side's mean, the difference, margin and verdict."""
     a, b = pair
@@ -283,16 +269,10 @@ def comparison_markdown(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
     header += ["margin (pooled sd)", "standardized [95% CI]", "verdict"]
     rows = []
     for _, r in df.iterrows():
-        side = [
-            f"{_f(r[f'{s}_mean'])} [{_f(r[f'{s}_mean_lo'])}, {_f(r[f'{s}_mean_hi'])}] "
-            f"({int(r[f'{s}_n'])} seeds)"
-            for s in cols
-        ]
+        side = [f"{_ci(r, f'{s}_mean')} ({int(r[f'{s}_n'])} seeds)" for s in cols]
         rows.append([
             MEASURES[r["measure"]], CURVES[r["curve"]], *side,
-            f"{_f(r['diff'])} [{_f(r['diff_lo'])}, {_f(r['diff_hi'])}]", _f(r["margin"]),
-            f"{_f(r['std_diff'])} [{_f(r['std_diff_lo'])}, {_f(r['std_diff_hi'])}]",
-            f"**{r['verdict']}**",
+            _ci(r, "diff"), _f(r["margin"]), _ci(r, "std_diff"), f"**{r['verdict']}**",
         ])  # fmt: skip
     return md_table(header, rows)
 
@@ -312,10 +292,7 @@ def verdict_sentence(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
         f"equivalent, {len(by['differs'])} differ, {len(by['inconclusive'])} inconclusive. "
     )
     if len(by["differs"]):
-        differ = [
-            f"{name(r)}, {_f(r['diff'])} [{_f(r['diff_lo'])}, {_f(r['diff_hi'])}]"
-            for _, r in by["differs"].iterrows()
-        ]
+        differ = [f"{name(r)}, {_ci(r, 'diff')}" for _, r in by["differs"].iterrows()]
         return text + "They differ in " + "; ".join(differ) + "."
     if len(by["equivalent"]) == len(df):
         return text + "Every difference lies within one pooled across-seed sd."
@@ -329,10 +306,13 @@ def verdict_sentence(df: pd.DataFrame, pair: tuple[str, str] = MAIN) -> str:
     )
 
 
+def _speed(walls: pd.DataFrame, side: str) -> str:
+    w = walls[walls["side"] == side]["wall_time_s"].astype(float)
+    return f"{LABEL[side]}: {len(w)} runs, mean {w.mean():.0f} s"
+
+
 def control_markdown(control: dict[tuple[str, str], pd.DataFrame], walls: pd.DataFrame) -> str:
     """The control's section: PARL against ours in PARL's order, and that against ours."""
-    w = walls[walls["side"] == CONTROL]["wall_time_s"].astype(float)
-    ours = walls[walls["side"] == "ours"]["wall_time_s"].astype(float)
     lines = [
         "### Control: our MADDPG in PARL's update order",
         "",
@@ -351,11 +331,7 @@ def control_markdown(control: dict[tuple[str, str], pd.DataFrame], walls: pd.Dat
             verdict_sentence(df, pair),
             "",
         ]
-    lines += [
-        f"Wall time per run: {LABEL[CONTROL]}: {len(w)} runs, mean {w.mean():.0f} s; "
-        f"{LABEL['ours']}: {len(ours)} runs, mean {ours.mean():.0f} s.",
-        "",
-    ]
+    lines += [f"Wall time per run: {_speed(walls, CONTROL)}; {_speed(walls, 'ours')}.", ""]
     return "\n".join(lines)
 
 
@@ -363,13 +339,10 @@ def table_markdown(
     df: pd.DataFrame,
     walls: pd.DataFrame,
     by_side: dict[str, list[RunLog]],
-    control: dict[tuple[str, str], pd.DataFrame] | None = None,
-    vals: dict | None = None,
+    control: dict[tuple[str, str], pd.DataFrame],
+    vals: dict[str, dict],
 ) -> str:
-    speed = []
-    for s in SIDES:
-        w = walls[walls["side"] == s]["wall_time_s"].astype(float)
-        speed.append(f"{LABEL[s]}: {len(w)} runs, mean {w.mean():.0f} s" if len(w) else "")
+    speed = "; ".join(_speed(walls, s) for s in SIDES if (walls["side"] == s).any())
     parl = walls[walls["side"] == "parl"]
     parl_w, parl_loads = parl["wall_time_s"].astype(float), parl["load_avg_1min"].astype(float)
     ours_w = walls[walls["side"] == "ours"]["wall_time_s"].astype(float)
@@ -391,13 +364,13 @@ def table_markdown(
         "`simple_tag`, against our MADDPG (batched, simultaneous updates) on the same scene "
         "and settings (`results/benchmark/runs/simple_tag/maddpg/`), 25,000 episodes each.",
         "",
-        RULES.format(timing=rule_timing(by_side), spread=spread(by_side, vals)),
+        RULES.format(timing=rule_timing(by_side), spread=spread(vals)),
         "",
         comparison_markdown(df),
         verdict_sentence(df),
         "",
         "**Wall time per run** (one thread each, two runs side by side on the 2-core "
-        f"machine): {'; '.join(x for x in speed if x)}; PARL / ours = **{_f(ratio)}x**"
+        f"machine): {speed}; PARL / ours = **{_f(ratio)}x**"
         + (
             f". PARL's runs ran at a mean load average of {loads.mean():.1f} (2 is two runs "
             "alone on the 2 cores; more means other work shared them, so the ratio is then "
@@ -448,7 +421,7 @@ def write(results: Path) -> list[Path]:
     by_side = side_runs(results)
     if not by_side["parl"]:
         raise ValueError(f"no finished PARL run under {results}/parl_crosscheck/runs")
-    vals = side_values(by_side)
+    vals = {side: _values(runs) for side, runs in by_side.items()}  # once for every table
     df, walls = crosscheck_table(by_side, vals=vals), wall_times(by_side)
     control = (
         {pair: crosscheck_table(by_side, pair, vals) for pair in CONTROL_PAIRS}
