@@ -1,8 +1,3 @@
-"""PARL 2.2.1's own MADDPG (PaddlePaddle 2.6.2) on our ``paper_env``, for the end-to-end
-crosscheck against our torch port (issue 23).
-
-``driver`` (with ``model``, ``agent``, ``checkpoint``, ``runfolder``) runs inside
-``.parl-venv`` (``make parl-venv``) and imports no torch; ``launcher`` runs in the main
-venv and starts the driver there as subprocesses. ``settings`` is shared by both. Nothing
-here is imported by ``reproduce/__init__.py``.
-"""
+"""PARL 2.2.1's own MADDPG (PaddlePaddle 2.6.2) on our ``paper_env`` (issue 23): the driver and
+what it imports run inside ``.parl-venv`` (``make parl-venv``) and import no torch; ``settings``
+is shared with the launcher (``reproduce/studies/parl_crosscheck/``) in the main venv."""

@@ -2,13 +2,11 @@
 ``simple_tag`` (``reproduce parl-crosscheck control``).
 
 The crosscheck's two sides differ in one documented way besides the framework: PARL's
-example updates the agents one after another, agent k's target actions taken from the
-already soft-updated target actors of agents j < k; ours updates them in one batched
-round from the round's starting targets (``MADDPGConfig.update_order``). These runs are
-the benchmark's MADDPG ``simple_tag`` runs (same scene, env config and settings) with
-``maddpg.update_order = "sequential"`` and nothing else changed, so the report can say
-whether a difference between PARL and ours is the order (PARL vs these) or not (these vs
-ours).
+example updates the agents one after another, ours in one batched round
+(``MADDPGConfig.update_order`` says how). These runs are the benchmark's MADDPG
+``simple_tag`` runs (same scene, env config and settings) with ``maddpg.update_order =
+"sequential"`` and nothing else changed, so the report can say whether a difference
+between PARL and ours is the order (PARL vs these) or not (these vs ours).
 
 Runs live in ``<results>/parl_crosscheck/control/runs/simple_tag/maddpg/seed<k>/``.
 """
@@ -22,20 +20,15 @@ from ... import protocol
 from ..benchmark import plan as benchmark
 
 SCENE = "simple_tag"
-SEEDS = protocol.SEEDS
 MADDPG = {"update_order": "sequential"}
 """The one field that differs from the benchmark's runs."""
 
 
-def root(results: Path) -> Path:
-    return Path(results) / "parl_crosscheck" / "control"
-
-
-def plan(results: Path, seeds: Sequence[int] = SEEDS) -> list[tuple]:
+def plan(results: Path, seeds: Sequence[int] = protocol.SEEDS) -> list[tuple]:
     """``(config, root)`` per seed: the benchmark's MADDPG ``simple_tag`` config of that
     seed with PARL's update order."""
     return [
-        (cfg.with_overrides({"maddpg": MADDPG}), root(results))
+        (cfg.with_overrides({"maddpg": MADDPG}), Path(results) / "parl_crosscheck" / "control")
         for cfg, _ in benchmark.plan(results, scenes=(SCENE,), seeds=seeds)
         if cfg.method == "maddpg"
     ]

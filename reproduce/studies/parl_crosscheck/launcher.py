@@ -2,10 +2,8 @@
 
 Each run is one subprocess of ``.parl-venv/bin/python -m reproduce.parl_crosscheck.driver``
 with one thread (``OMP_NUM_THREADS=1`` and the like), at most ``jobs`` at a time, started
-in seed order; finished seeds are skipped (an unfinished one resumes from its
-``resume.npz``, or restarts from scratch where it has none). ``control`` trains the
-control in the main venv instead: our MADDPG in PARL's update order
-(``reproduce/studies/parl_crosscheck/control.py``).
+in seed order; finished seeds are skipped (the driver resumes an unfinished one).
+``control`` trains the control in the main venv instead (``control.py``).
 """
 
 from __future__ import annotations
@@ -22,7 +20,6 @@ from ...store.identity import CHECKOUT
 from ...store.runfolder import read_manifest
 
 VENV = CHECKOUT / ".parl-venv"
-SEEDS = protocol.SEEDS
 THREAD_ENV = {
     "OMP_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
@@ -109,7 +106,7 @@ def dispatch(args) -> int:
     """``reproduce parl-crosscheck`` (``commands.handle_parl_crosscheck``): ``--episodes N`` is
     ``--set episodes=N``."""
     sets = list(args.set) + ([f"episodes={args.episodes}"] if args.episodes else [])
-    seeds = SEEDS if args.seeds is None else args.seeds
+    seeds = protocol.SEEDS if args.seeds is None else args.seeds
     if args.step in ("control", "control-status"):
         return control(args, seeds, sets)
     if args.step == "status":
