@@ -4,7 +4,8 @@ One ``MAAgent`` per agent, each with its own ``parl.utils.ReplayMemory`` (1e5), 
 call counter and its own minibatch index. Differences from the example, all
 parameterised with the example's values as defaults: the memory size, the cadence (100)
 and the warm-up (``batch_size * 25``) are arguments, so a short test can warm up sooner;
-``learn`` returns ``None`` (not ``0.0``) when it does not update, so rounds can be counted.
+``learn`` returns ``None`` (not ``0.0``) when it does not update, so rounds can be counted;
+``predict`` (greedy evaluation, which the driver never runs) is left out.
 """
 
 from __future__ import annotations
@@ -50,12 +51,6 @@ class MAAgent(parl.Agent):
 
         # Attention: In the beginning, sync target model totally.
         self.alg.sync_target(decay=0)
-
-    def predict(self, obs):
-        """softmax(logits) of the online actor (evaluation; not used in training)."""
-        obs = paddle.to_tensor(obs.reshape(1, -1), dtype="float32")
-        act = self.alg.predict(obs)
-        return act.detach().cpu().numpy().flatten()
 
     def sample(self, obs, use_target_model=False):
         """The noisy Gumbel-softmax action of one observation (``MADDPG.sample``)."""

@@ -4,15 +4,10 @@ The driver writes it every ``checkpoint_every`` episodes (``settings.checkpoint_
 an episode's end: the driver resets the env every episode, so there the env's state is
 its RNG alone. One data-only file of numpy arrays and plain values
 (``reproduce/store/datafile.py``: an npz loaded without pickle, so resuming a downloaded or
-shared folder cannot run code), written atomically (``store.atomic.atomic_write_bytes``), holds
-
-- per agent: the weights of ``alg.model`` and ``alg.target_model``, the state of
-  ``alg.actor_optimizer`` and ``alg.critic_optimizer`` (Adam's moments and beta powers, keyed
-  by Paddle's parameter names, which a fresh process building the agents in the same order
-  gives again), the ``ReplayMemory`` rows held and its two counters, ``global_train_step``;
-- the env's RNG, the returns so far, learn rounds, env steps, the load averages so far,
-  the wall time of the sittings so far, resumes, and the first sitting's provenance;
-- the RNG states of ``random``, ``numpy``'s global RNG and Paddle's CPU generator.
+shared folder cannot run code), written atomically, holds every agent's networks, Adam
+states (keyed by Paddle's parameter names, which a fresh process building the agents in
+the same order gives again) and replay memory, the driver's counters (``save``), and the
+RNG states of the env, ``random``, ``numpy`` and Paddle's CPU generator.
 
 Paddle's CPU generator is an ``std::mt19937_64`` whose state Paddle 2.6.2 does not export:
 ``paddle.get_rng_state()`` / ``set_rng_state()`` restore it within a process, but a pickled

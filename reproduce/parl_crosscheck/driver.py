@@ -87,30 +87,25 @@ def build_agents(cfg: dict, obs_dims: list[int], act_dims: list[int]) -> list[MA
     return agents
 
 
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed)  # noqa: NPY002 -- PARL's ReplayMemory.make_index draws from it
-    paddle.seed(seed)
-
-
 def train(
     cfg: dict,
-    label: str = "",
-    progress_every: int = 1000,
-    folder: Path | None = None,
-    resume: dict | None = None,
-    provenance: dict | None = None,
-    stop_after: int | None = None,
+    label: str,
+    folder: Path,
+    resume: dict | None,
+    provenance: dict,
+    stop_after: int | None,
 ) -> dict | None:
     """The run's returns ``[episodes, agents]``, agent names, learn rounds, env steps, wall
-    time and resumes; ``None`` where ``stop_after`` ended it. With a ``folder`` it writes
+    time and resumes; ``None`` where ``stop_after`` ended it. It writes ``folder``'s
     ``resume.npz`` every ``checkpoint_every`` episodes (``provenance``: the first
     sitting's, stored there); ``resume``: the state of ``checkpoint.load`` to go on from.
     ``stop_after`` ends the sitting after that many episodes of it as a crash would,
     writing nothing after the last checkpoint (tests use it)."""
     started = time.time()
     paddle.set_device("cpu")
-    seed_everything(cfg["seed"])
+    random.seed(cfg["seed"])
+    np.random.seed(cfg["seed"])  # noqa: NPY002 -- PARL's ReplayMemory.make_index draws from it
+    paddle.seed(cfg["seed"])
     env = SceneParallelEnv(settings.EXPERIMENT, config=cfg["env"])
     names = list(env.possible_agents)
     obs_dims = [env.observation_space(n).shape[0] for n in names]
@@ -154,7 +149,7 @@ def train(
             done_eps = episode + 1
             if done_eps % 1000 == 0 and hasattr(os, "getloadavg"):
                 loads.append(os.getloadavg()[0])
-            if folder is not None and done_eps % every == 0 and done_eps < episodes:
+            if done_eps % every == 0 and done_eps < episodes:
                 checkpoint.save(folder, cfg, agents, env, draws, {
                     "episode": done_eps, "returns": returns[:done_eps],
                     "learn_rounds": int(learn_rounds), "env_steps": env_steps, "loads": loads,
@@ -163,7 +158,7 @@ def train(
                 })  # fmt: skip
             if stop_after is not None and done_eps - first >= stop_after and done_eps < episodes:
                 return None
-            if progress_every and done_eps % progress_every == 0 and done_eps < episodes:
+            if done_eps % 1000 == 0 and done_eps < episodes:
                 rate = (done_eps - first) / max(time.time() - t0, 1e-9)
                 pct = 100 * done_eps // episodes
                 print(f"{label}: episode {done_eps:,}/{episodes:,} ({pct}%), "
@@ -191,13 +186,10 @@ def run(
         resume = checkpoint.load(folder, cfg) if state == "unfinished" else None
         prov = resume["provenance"] if resume else runfolder.start(folder, cfg)
         label = f"{settings.EXPERIMENT}/{settings.FOLDER_METHOD}/seed{seed}"
-        out = train(cfg, label, folder=folder, resume=resume, provenance=prov,
-                    stop_after=stop_after)  # fmt: skip
+        out = train(cfg, label, folder, resume, prov, stop_after)
         if out is None:
             return folder, "stopped"
-        runfolder.finish(folder, cfg, prov, out["returns"], out["names"], out["wall_s"],
-                         out["learn_rounds"], out["env_steps"], out["load_avg_1min"],
-                         out["resumes"])  # fmt: skip
+        runfolder.finish(folder, cfg, prov, out)
     return folder, "trained"
 
 

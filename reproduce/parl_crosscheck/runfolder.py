@@ -75,32 +75,22 @@ def start(folder: Path, cfg: dict) -> dict:
     returns the provenance of the start."""
     folder.mkdir(parents=True, exist_ok=True)
     for stale in ("returns.npz", "manifest.json", RESUME):
-        if (folder / stale).exists():
-            (folder / stale).unlink()
+        (folder / stale).unlink(missing_ok=True)
     atomic_write_json(folder / "config.json", cfg)
     commit, dirty = code_identity()
     return {"utc": utc_now(), "commit": commit, "dirty": dirty}
 
 
-def finish(
-    folder: Path,
-    cfg: dict,
-    start_prov: dict,
-    returns: np.ndarray,
-    agent_names: list[str],
-    wall_s: float,
-    learn_rounds: int,
-    env_steps: int,
-    load_avg: float | None = None,
-    resumes: int = 0,
-) -> None:
+def finish(folder: Path, cfg: dict, start_prov: dict, run: dict) -> None:
     """``returns.npz`` then ``manifest.json`` (written last: it marks the run finished),
-    then ``resume.npz`` is removed. ``start_prov``: the provenance of the first sitting.
-    ``wall_s`` sums the sittings, each up to its last checkpoint (work redone after a crash
-    is not counted), as our torch manifests; ``resumes`` counts the sittings after the
-    first. ``load_avg``: the machine's mean 1-minute load average while it trained (2 runs
-    side by side on 2 cores read about 2; more means something else shared the cores)."""
-    save_returns(folder, np.asarray(returns, np.float32), agent_names, teams_of(agent_names))
+    then ``resume.npz`` is removed. ``start_prov``: the provenance of the first sitting;
+    ``run``: the driver's ``train`` output. Its ``wall_s`` sums the sittings, each up to its
+    last checkpoint (work redone after a crash is not counted), as our torch manifests;
+    ``resumes`` counts the sittings after the first; ``load_avg_1min``: the machine's mean
+    1-minute load average while it trained (2 runs side by side on 2 cores read about 2;
+    more means something else shared the cores)."""
+    names = run["names"]
+    save_returns(folder, np.asarray(run["returns"], np.float32), names, teams_of(names))
     commit, dirty = code_identity()
     atomic_write_json(
         folder / "manifest.json",
@@ -111,19 +101,19 @@ def finish(
             "seed": cfg["seed"],
             "config_hash": cfg["config_hash"],
             "episodes": cfg["episodes"],
-            "learn_rounds": learn_rounds,
-            "env_steps": env_steps,
-            "wall_time_s": round(wall_s, 1),
+            "learn_rounds": run["learn_rounds"],
+            "env_steps": run["env_steps"],
+            "wall_time_s": round(run["wall_s"], 1),
             "command": command(),
             "commit": start_prov["commit"],
             "dirty": start_prov["dirty"],
             "versions": versions(),
-            "hardware": {**_hardware(), "load_avg_1min": load_avg},
+            "hardware": {**_hardware(), "load_avg_1min": run["load_avg_1min"]},
             "finished_commit": commit,
             "finished_dirty": dirty,
             "started_utc": start_prov["utc"],
             "finished_utc": utc_now(),
-            "resumes": resumes,
+            "resumes": run["resumes"],
         },
     )
     (Path(folder) / RESUME).unlink(missing_ok=True)

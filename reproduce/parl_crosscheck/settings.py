@@ -145,6 +145,4 @@ def read_state(folder: Path, cfg: dict) -> str:
     state = folder_state(folder, cfg["config_hash"])
     if state == "other":
         raise ValueError(other_config(folder, cfg["config_hash"]))
-    if state in ("missing", "finished"):
-        return state
-    return "unfinished"
+    return state if state in ("missing", "finished") else "unfinished"
