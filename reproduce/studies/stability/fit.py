@@ -123,7 +123,7 @@ def selection(
             own = half[half["rule"] == rule.name].iloc[0]
             halves[label] = {"selected": pick["rule"], "loss_of_full_selection": own["loss"]}
         others = {
-            o: _loss(fit, o, rule.name) for o in SCENE_READINGS if o != scene and by_scene.get(o)
+            o: loss_of(fit, o, rule.name) for o in SCENE_READINGS if o != scene and by_scene.get(o)
         }
         out[scene] = {
             "rule": rule.to_dict(),
@@ -133,12 +133,12 @@ def selection(
             "never_stable": int(best["never_stable"]),
             "matched": bool(best["matched"]),
             "tolerance": TOLERANCE,
-            "d22_loss": _loss(fit, scene, D22.name),
+            "d22_loss": loss_of(fit, scene, D22.name),
             "held_out_halves": halves,
             "loss_on_other_scene": others,
         }
     return out
 
 
-def _loss(fit: pd.DataFrame, scene: str, rule: str) -> float:
+def loss_of(fit: pd.DataFrame, scene: str, rule: str) -> float:
     return float(fit[(fit["scene"] == scene) & (fit["rule"] == rule)]["loss"].iloc[0])

@@ -18,7 +18,7 @@ from ...analysis.writers import csv_bytes, md_table
 from ...paper_numbers import PAPER_DIR, paper_table
 from ...store.atomic import atomic_write_bytes
 from ...store.runfolder import RunLog
-from .fit import ROWS, SCENE_READINGS, TOLERANCE, _loss, fit_table, scene_runs, selection
+from .fit import ROWS, SCENE_READINGS, TOLERANCE, fit_table, loss_of, scene_runs, selection
 
 HEADLINE = {
     ("prediction", "overall"): "prediction ability (convergence), 23.52%",
@@ -164,7 +164,7 @@ def grid_markdown(df: pd.DataFrame, fit: pd.DataFrame) -> str:
     header = ["scene reading", "rule", "MADDPG loss", *(f"{e} {c}" for e, c in ROWS)]
     rows = []
     for (scene, rule), sel in df.groupby(["scene", "rule"], sort=False):
-        loss = _loss(fit, scene, rule)
+        loss = loss_of(fit, scene, rule)
         mark = " (**selected**)" if bool(sel["selected"].iloc[0]) else ""
         cells = [scene, f"`{rule}`{mark}", _f(loss)]
         for e, c in ROWS:
@@ -234,7 +234,7 @@ def summary_lines(df: pd.DataFrame, fit: pd.DataFrame, chosen: dict) -> list[str
             faster_any += [(scene, rule) for rule in faster["rule"]]
             part = f"{label}: faster (CI above 0) under {len(faster)} of {len(sel)} readings"
             if len(faster):
-                losses = [_loss(fit, scene, rule) for rule in faster["rule"]]
+                losses = [loss_of(fit, scene, rule) for rule in faster["rule"]]
                 names = ", ".join(f"`{r}`" for r in faster["rule"])
                 part += (f" ({names}; their MADDPG losses {_f(min(losses))}-{_f(max(losses))} "
                          f"episodes, the selected reading's {_f(s['loss'])})")  # fmt: skip
