@@ -68,11 +68,7 @@ class EnvelopePoint:
 
 
 def envelope(
-    experiment: str,
-    env_overrides: dict,
-    interference: str = "all",
-    episodes: int = 200,
-    seed: int = 0,
+    experiment: str, env_overrides: dict, interference: str = "all", episodes: int = 200
 ) -> list[EnvelopePoint]:
     """One point per (detector policy, target policy) pair of ``POLICIES``; each point the
     mean over ``episodes`` episodes (all run side by side) of the team returns.
@@ -81,7 +77,7 @@ def envelope(
     for i, dp in enumerate(POLICIES):
         for j, tp in enumerate(POLICIES):
             env = VectorEnv(experiment, n_worlds=episodes, config=env_overrides)
-            rng = np.random.default_rng([seed, i, j])
+            rng = np.random.default_rng([0, i, j])
             env.reset(seed=int(rng.integers(2**31)))
             sc = env.scene
             members = sc.tgt[: sc.n_red] if interference == "red" else sc.tgt

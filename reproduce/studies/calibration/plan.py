@@ -158,7 +158,7 @@ def screen(results: Path) -> list[Path]:
     rows, points = [], []
     trained = dict.fromkeys(EXPERIMENTS, 0)
     for c in CANDIDATES:
-        pts = envelope(c.experiment, c.env, c.interference, SCREEN_EPISODES, seed=0)
+        pts = envelope(c.experiment, c.env, c.interference, SCREEN_EPISODES)
         arr = np.array([[p.detection, p.interference] for p in pts])
         dist = hull_distance(arr, np.array(paper_point(c.experiment))) / scale(c.experiment)
         survives = dist <= TOLERANCE
@@ -170,7 +170,7 @@ def screen(results: Path) -> list[Path]:
             {
                 "experiment": c.experiment,
                 "candidate": c.name,
-                "env": _env_text(c.env),
+                "env": " ".join(f"{k}={v}" for k, v in c.env.items()) or "(defaults)",
                 "interference": c.interference,
                 "hull_distance": round(dist, 4),
                 "survives": survives,
@@ -190,10 +190,6 @@ def screen(results: Path) -> list[Path]:
     return paths
 
 
-def _env_text(env: dict) -> str:
-    return " ".join(f"{k}={v}" for k, v in env.items()) or "(defaults)"
-
-
 def screened(results: Path) -> list[Candidate]:
     """The candidates ``screen.csv`` marks for training, in list order."""
     import pandas as pd
@@ -207,7 +203,7 @@ def screened(results: Path) -> list[Candidate]:
 
 
 # ----- step 4: screening with training ------------------------------------------------
-def training_plan(results: Path, episodes_override: dict | None = None) -> list[tuple]:
+def training_plan(results: Path) -> list[tuple]:
     """``(config, results_root)`` for each surviving candidate and seed, seed-major so
     every candidate has one seed before any has two."""
     from ...run.config import ExperimentConfig
@@ -217,8 +213,6 @@ def training_plan(results: Path, episodes_override: dict | None = None) -> list[
         for c in screened(results):
             cfg = ExperimentConfig(experiment=c.experiment, method="maddpg", seed=seed,
                                    env=dict(c.env))  # fmt: skip
-            if episodes_override:
-                cfg = cfg.with_overrides(episodes_override)
             plan.append((cfg, run_root(results, c)))
     return plan
 

@@ -51,10 +51,10 @@ def calibrated_tables(results_dir: Path) -> dict[str, pd.DataFrame] | None:
 def calibration_sections(
     results_dir: Path,
     default: dict[str, pd.DataFrame],
-    calibrated: dict[str, pd.DataFrame] | None = None,
+    calibrated: dict[str, pd.DataFrame] | None,
 ) -> list[str]:
-    """Markdown lines, or ``[]`` without ``calibration/table.md``; ``calibrated``: the
-    calibrated protocol's tables when the caller has them (else computed here)."""
+    """Markdown lines, or ``[]`` without ``calibration/table.md``; ``calibrated``:
+    ``calibrated_tables(results_dir)``."""
     results_dir = Path(results_dir)
     sel_path = results_dir / "calibration" / "selection.json"
     if not (results_dir / "calibration" / "table.md").exists() or not sel_path.exists():

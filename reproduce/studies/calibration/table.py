@@ -124,6 +124,10 @@ def selection(df: pd.DataFrame) -> dict:
         other = [x for x in cal.EXPERIMENTS if x != e][0]
         twin = df[(df["experiment"] == other) & (df["env"] == r["env"]) & (df["n_seeds"] > 0)]
         planned = df[(df["experiment"] == e) & df["trained"] & (df["candidate"] != "default")]
+        cross = None
+        if not twin.empty:
+            t = twin.iloc[0]
+            cross = {"candidate": t["candidate"], "loss": round(float(t["loss"]), 4)}
         out[e] = {
             "provisional": bool((planned["n_seeds"] < len(cal.SEEDS)).any()),
             "candidate": c.name,
@@ -132,14 +136,7 @@ def selection(df: pd.DataFrame) -> dict:
             "loss": round(float(r["loss"]), 4),
             "matched": bool(r["matched"]),
             "held_out_pass": bool(r["held_out_pass"]),
-            "cross_experiment": (
-                {
-                    "candidate": twin.iloc[0]["candidate"],
-                    "loss": round(float(twin.iloc[0]["loss"]), 4),
-                }
-                if not twin.empty
-                else None
-            ),
+            "cross_experiment": cross,
         }
     return out
 
@@ -167,23 +164,20 @@ def calibration_markdown(df: pd.DataFrame) -> str:
         )
         for r in df[df["experiment"] == e].itertuples():
             screen = f"{r.hull_distance:.3f} {'survives' if r.survives else 'screened out'}"
-            trained = r.n_seeds > 0
-            overall = " / ".join(f"{getattr(r, a):.1f}" for a in AGGREGATIONS) if trained else "—"
-            held = (
-                f"{r.stable_time_detection:,.0f}, {r.stable_time_interference:,.0f} "
-                f"({'pass' if r.held_out_pass else 'fail'})"
-                if trained
-                else "—"
-            )
             name = r.candidate + (" (red curve)" if r.interference_curve == "red" else "")
+            if r.n_seeds == 0:
+                lines.append(
+                    f"| {e} | {name} | {r.env} | {screen} | not trained |" + " — |" * 6 + " |"
+                )
+                continue
+            overall = " / ".join(f"{getattr(r, a):.1f}" for a in AGGREGATIONS)
             lines.append(
-                f"| {e} | {name} | {r.env} | {screen} | {r.seeds if trained else 'not trained'} | "
+                f"| {e} | {name} | {r.env} | {screen} | {r.seeds} | "
                 f"{_interval(r.detection, r.detection_lo, r.detection_hi)} | "
                 f"{_interval(r.interference, r.interference_lo, r.interference_hi)} | {overall} | "
-                f"{r.loss:.3f} | {'yes' if r.matched else 'no'} | {held} | "
+                f"{r.loss:.3f} | {'yes' if r.matched else 'no'} | {r.stable_time_detection:,.0f}, "
+                f"{r.stable_time_interference:,.0f} ({'pass' if r.held_out_pass else 'fail'}) | "
                 f"{'**selected**' if r.selected else ''} |"
-                if trained
-                else f"| {e} | {name} | {r.env} | {screen} | not trained |" + " — |" * 6 + " |"
             )
     return "\n".join(lines) + "\n"
 
