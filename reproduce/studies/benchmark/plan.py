@@ -1,15 +1,8 @@
-"""MADDPG against MPT-NCE on MPE's standard scenes, where no reading of the paper is in
-question: ``simple_tag`` and ``simple_world_comm``, mpe2-exact (the ``farama`` integrator
-and action sign, proven step for step in ``tests/test_env_parity_mpe2.py``), PARL's
-settings (25,000 episodes of 25 steps), both methods at their defaults, 10 seeds each.
-
-Runs live in ``<results>/benchmark/runs/<scene>/<method>/seed<k>/`` (``--quick`` runs, a
-pipeline check, in ``<results>/benchmark/quick/runs/``). The metrics and
-verdict rules are the paper scenes': stable reward (D23) and stable training time (D22)
-of window-mean curves (D21), 95% bootstrap intervals across seeds, and the direction
-rule of ``tables.direction`` (there is no paper claim to reproduce). The two teams are
-the chasers (MPE's adversaries, in the ``detection`` column) and the chased (MPE's good
-agents, in ``interference``), as ``store.runfolder.teams_of`` assigns them.
+"""MADDPG against MPT-NCE on MPE's standard scenes, mpe2-exact, where no reading of the
+paper is in question (REPRODUCIBILITY.md, "Standard benchmark"). Runs live in
+``<results>/benchmark/runs/<scene>/<method>/seed<k>/`` (``--quick`` runs, a pipeline
+check, in ``<results>/benchmark/quick/runs/``). The chasers (MPE's adversaries) are the
+``detection`` team, the chased the ``interference`` one (``store.runfolder.teams_of``).
 """
 
 from __future__ import annotations

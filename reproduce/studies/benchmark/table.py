@@ -51,42 +51,32 @@ PAPER_READINGS = (("default reading", "runs"), ("calibrated reading", "calibrate
 """The paper scenes' protocol runs, shown beside the benchmark (``<results>/<folder>``)."""
 
 
-def benchmark_table(
-    runs: Sequence[RunLog] | dict[str, Sequence[RunLog]], rng_seed: int = 0
-) -> pd.DataFrame:
+def benchmark_table(groups: dict[str, Sequence[RunLog]]) -> pd.DataFrame:
     """One row per (scene, curve, measure): per method ``n``, ``mean`` and its interval,
-    ``our_pct`` with its interval, ``prob_improvement`` and ``direction``. ``runs``: the
-    benchmark's runs, or ``{scene label: runs of one scene}`` (the paper scenes beside
+    ``our_pct`` with its interval, ``prob_improvement`` and ``direction``. ``groups``:
+    ``{scene label: runs of one scene}`` (the benchmark's, then the paper scenes beside
     them)."""
-    groups = runs if isinstance(runs, dict) else {
-        s: [r for r in runs if r.experiment == s] for s in SCENES
-    }  # fmt: skip
     rows = []
     for scene, group in groups.items():
         sm = seed_metrics(group)
         experiment = group[0].experiment if group else scene
-        sm = sm.assign(experiment=scene)  # one scene per group
         for curve in metrics.CURVES:
             for col, _, pct, higher in MEASURES:
                 row: dict[str, Any] = {"scene": scene, "curve": curve, "measure": col}
                 xs = {}
                 for method in METHODS:
-                    sel = (sm["experiment"] == scene) & (sm["method"] == method)
-                    x = sm.loc[sel & (sm["curve"] == curve), col].to_numpy(np.float64)
-                    xs[method] = x
-                    key = (RNG_NAME[col], experiment, curve, method)
-                    s = stats.summarize(x, stats.rng_for(rng_seed, *key))
-                    for key in ("n", "mean", "mean_lo", "mean_hi"):
-                        row[f"{method}_{key}"] = s[key]
-                    reached = sm.loc[sel & (sm["curve"] == curve), "reached_stable"]
-                    row[f"{method}_unstable"] = (
-                        int((~reached.astype(bool)).sum()) if col == "stable_time" else 0
-                    )
+                    sel = sm[(sm["method"] == method) & (sm["curve"] == curve)]
+                    xs[method] = sel[col].to_numpy(np.float64)
+                    rng = stats.rng_for(0, RNG_NAME[col], experiment, curve, method)
+                    s = stats.summarize(xs[method], rng)
+                    row.update({f"{method}_{k}": s[k] for k in ("n", "mean", "mean_lo", "mean_hi")})
+                    never = int((~sel["reached_stable"].astype(bool)).sum())
+                    row[f"{method}_unstable"] = never if col == "stable_time" else 0
                 new, old = xs["mptnce"], xs["maddpg"]
                 row["our_pct"] = pct(row["mptnce_mean"], row["maddpg_mean"])
                 row["our_pct_lo"], row["our_pct_hi"] = stats.stratified_bootstrap_compare(
                     new, old, stats.mean, pct,
-                    rng=stats.rng_for(rng_seed, RNG_NAME[col], experiment, curve, "pct"),
+                    rng=stats.rng_for(0, RNG_NAME[col], experiment, curve, "pct"),
                 )  # fmt: skip
                 row["prob_improvement"] = stats.probability_of_improvement(new, old, higher)
                 row["direction"] = direction(row["our_pct_lo"], row["our_pct_hi"], new.size,
