@@ -1,23 +1,8 @@
-"""Is the verdict a property of one reading? MPT-NCE under the readings the paper allows,
+"""Is the verdict a property of one reading? MPT-NCE under the readings the paper allows
+(REPRODUCIBILITY.md, "The readings grid": what each changes and why the paper allows it),
 each against the same MADDPG runs, on the calibrated scenes (``results/calibration/
-selection.json``: the scene readings the pre-registered calibration selected).
-
-Readings (REPRODUCIBILITY.md, "The readings grid"):
-
-- ``default``: D9 ``discounted``, D10 ``local``, D11 ``lookahead``, Table 3's numbers: the
-  calibrated protocol's own runs (``results/calibrated/runs``), its first five seeds;
-- ``own-masked``: D10 ``masked``, the paper's single θ^{Q'} for both Q' terms of Eq. 7;
-- ``literal-terminal``: D9 ``literal`` (Eq. 7 as printed, no γ) with the 25-step limit
-  treated as terminal (D15). Without D15 no step is terminal and the undiscounted target
-  grows without bound (α + δ = 1). D15 is a setting MADDPG shares, so this reading has
-  MADDPG runs of its own with D15;
-- ``no-lookahead``: D11 ``none``, Eq. 9's φ-term without the look-ahead gradient;
-- ``table3-strong``: α, δ, β, φ = 0.6, 0.4, 0.6, 0.4. The text fixes only that each pair
-  "balances" the other (Table 3's pairs sum to 1) and that β keeps Q's "main guiding
-  role" (β > φ); within those constraints this doubles both modules' weights (δ and φ
-  from 0.2 to 0.4), the largest change the text still supports.
-
-Runs of a reading other than ``default`` live in
+selection.json``). ``default`` is the calibrated protocol's own runs
+(``results/calibrated/runs``), its first five seeds; another reading's runs live in
 ``<results>/robustness/<reading>/runs/<experiment>/<method>/seed<k>/``; ``--quick`` runs
 (a pipeline check) in ``<results>/robustness/quick/``, apart from every real run.
 """
@@ -96,10 +81,9 @@ def _config(
     if is_quick:  # smoke runs never enter the real run folders (nor conflict with them)
         cfg = quick(cfg)
         where = root(results) / "quick" / ("calibrated" if shared else reading.name)
-        return (cfg if shared else cfg.with_overrides(over)), where
-    if shared:
-        return cfg, calibrated_root(results)
-    return cfg.with_overrides(over), root(results) / reading.name
+    else:
+        where = calibrated_root(results) if shared else root(results) / reading.name
+    return (cfg if shared else cfg.with_overrides(over)), where
 
 
 def plan(

@@ -124,14 +124,11 @@ def table_markdown(
         counts.append(f"{name}: MPT-NCE {int(sel['mptnce_seeds'].min())}-"
                      f"{int(sel['mptnce_seeds'].max())}, MADDPG {int(sel['maddpg_seeds'].min())}-"
                      f"{int(sel['maddpg_seeds'].max())} seeds")  # fmt: skip
+    smoke = ["> **SMOKE RUN (`--quick`): a check of the pipeline, not a result.**", ""]
     lines = [
         "# Robustness: every claim's verdict under each reading of MPT-NCE",
         "",
-        *(
-            ["> **SMOKE RUN (`--quick`): a check of the pipeline, not a result.**", ""]
-            if is_quick
-            else []
-        ),  # fmt: skip
+        *(smoke if is_quick else []),
         "Calibrated scenes (results/calibration/selection.json); seeds "
         f"{', '.join(map(str, seeds))} of each method; the verdict rules of tables/table4.md. "
         "Cells: verdict: MPT-NCE vs MADDPG % [95% CI] (prediction rate: pooled rate "
