@@ -1,8 +1,5 @@
-"""The studies' sections of ``results/README.md``: the robustness table (every claim under
-each reading of MPT-NCE), the stability rule's fit, the PARL crosscheck, the standard
-benchmark and the verdicts of the reruns kept under ``reruns/``. Each embeds the table its study's
-``report`` step wrote (``reproduce/studies/<study>/table.py``, ``report.py``); absent
-(no section) where the results folder holds no such table."""
+"""The studies' sections of ``results/README.md``: each embeds the table its study's
+``report`` step wrote, and is absent where the results folder holds no such table."""
 
 from __future__ import annotations
 

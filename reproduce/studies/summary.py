@@ -16,9 +16,7 @@ from ..protocol import BENCHMARKS
 from .calibration.report import ROWS, rate_cell, table_row, verdict_cell
 from .robustness.table import RATE_CLAIM
 
-CLAIMS = (("rate", "prediction", "overall", "prediction rate > 90%"),) + tuple(
-    (t, e, c, label) for t, e, c, label in ROWS
-)
+CLAIMS = (("rate", "prediction", "overall", "prediction rate > 90%"), *ROWS)
 MEASURE = {"table4": "stable_reward", "table5": "stable_time"}
 
 
