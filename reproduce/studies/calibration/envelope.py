@@ -1,16 +1,11 @@
 """Screening without training: which (detection, interference) stable rewards can a scene
-reading produce at all?
-
-Scripted policies with the full state stand in for trained ones: detectors either stay
-still, act uniformly at random, or chase their nearest target, and targets likewise stay,
-act at random, or flee the detectors; each team's policy is a per-step mixture of the
-random and the scripted one (probability ``p`` of the scripted action). Every pair of team
-policies gives one point: the mean per-episode detection and interference returns (D21
-team sums). The convex hull of the points is the reading's reachable region. A reading
-is screened out when the paper's MADDPG point lies outside the hull by more than the
-matching tolerance (``reproduce/studies/calibration/plan.py``); trained policies can leave the hull,
-so this is a screen, not a proof.
-"""
+reading produce at all? Scripted policies with the full state stand in for trained ones:
+each team stays still, or mixes uniformly random actions with a scripted chase (detectors)
+or flee (targets) with probability ``p`` per step. Every pair of team policies gives one
+point, the mean D21 team returns; the points' convex hull is the reading's reachable
+region. A reading is screened out when the paper's MADDPG point lies outside the hull by
+more than the matching tolerance (``plan.py``); trained policies can leave the hull, so
+this is a screen, not a proof."""
 
 from __future__ import annotations
 
@@ -89,14 +84,8 @@ def envelope(
                 act[:, sc.tgt] = _team_action(tp, flee, rng)
                 _, rew, _, _, _ = env.step(act)
                 total += rew
-            out.append(
-                EnvelopePoint(
-                    dp,
-                    tp,
-                    float(total[:, sc.det].sum(1).mean()),
-                    float(total[:, members].sum(1).mean()),
-                )  # fmt: skip
-            )
+            means = [float(total[:, team].sum(1).mean()) for team in (sc.det, members)]
+            out.append(EnvelopePoint(dp, tp, *means))
     return out
 
 

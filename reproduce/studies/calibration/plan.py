@@ -227,9 +227,9 @@ def calibrated_root(results: Path) -> Path:
     return Path(results) / "calibrated"
 
 
-def protocol_plan(results: Path, seeds=PROTOCOL_SEEDS) -> list[tuple]:
-    """Both methods x ``seeds`` on each experiment's selected reading (``selection.json``),
-    seed-major like ``reproduce all``."""
+def protocol_plan(results: Path) -> list[tuple]:
+    """Both methods x ``PROTOCOL_SEEDS`` on each experiment's selected reading
+    (``selection.json``), seed-major like ``reproduce all``."""
     from ...run.config import ExperimentConfig
 
     chosen = read_selection(results)
@@ -245,7 +245,7 @@ def protocol_plan(results: Path, seeds=PROTOCOL_SEEDS) -> list[tuple]:
     root = calibrated_root(results)
     return [
         (ExperimentConfig(experiment=e, method=m, seed=s, env=dict(chosen[e]["env"])), root)
-        for s in seeds
+        for s in PROTOCOL_SEEDS
         for e in EXPERIMENTS
         for m in METHODS
     ]

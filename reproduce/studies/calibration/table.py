@@ -1,10 +1,7 @@
-"""The calibration's outcome: every candidate's MADDPG numbers beside the paper's, the
-pre-registered loss and selection, the held-out check, and the calibration figure.
-
-``write_calibration(results)`` writes under ``results/calibration/``: ``table.csv`` (one
-row per candidate), ``table.md``, ``selection.json`` (each experiment's selected reading,
-which ``reproduce calibrate protocol`` trains) and ``fig_calibration.{png,pdf}``.
-"""
+"""The calibration's outcome, under ``results/calibration/``: ``table.csv`` and ``table.md``
+(every candidate's MADDPG numbers beside the paper's, the pre-registered loss and
+selection, the held-out check), ``selection.json`` (each experiment's selected reading,
+which ``reproduce calibrate protocol`` trains) and ``fig_calibration.{png,pdf}``."""
 
 from __future__ import annotations
 
@@ -190,6 +187,8 @@ def calibration_figure(df: pd.DataFrame, out: Path) -> list[Path]:
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
+    from ...analysis.figures import save_figure
+
     sns.set_theme(style="whitegrid")
     fig = Figure(figsize=(11, 4.8))
     FigureCanvasAgg(fig)
@@ -216,11 +215,7 @@ def calibration_figure(df: pd.DataFrame, out: Path) -> list[Path]:
         ax.set_ylabel("interference (D23)")
         ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    png, pdf = out / "fig_calibration.png", out / "fig_calibration.pdf"
-    fig.savefig(png, dpi=150, metadata={"Software": None})
-    fig.savefig(pdf, metadata={"CreationDate": None, "Producer": None, "Creator": None})
-    return [png, pdf]
+    return save_figure(fig, out, "fig_calibration")
 
 
 def write_calibration(results: Path) -> list[Path]:
