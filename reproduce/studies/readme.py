@@ -17,9 +17,8 @@ def sections(results_dir: Path, tables: dict, main: bool) -> tuple[list[str], li
 
     calibrated = calibrated_tables(results_dir)
     above = summary_section(results_dir, tables, calibrated) if main else []
-    return above, calibration_sections(results_dir, tables, calibrated) + study_sections(
-        results_dir
-    )
+    below = calibration_sections(results_dir, tables, calibrated) + study_sections(results_dir)
+    return above, below
 
 
 def _body(path: Path) -> list[str]:

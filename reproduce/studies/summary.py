@@ -20,7 +20,7 @@ CLAIMS = (("rate", "prediction", "overall", "prediction rate > 90%"), *ROWS)
 MEASURE = {"table4": "stable_reward", "table5": "stable_time"}
 
 
-def _grid_cell(rob: pd.DataFrame | None, table: str, e: str, c: str, label: str) -> str:
+def _grid_cell(rob: pd.DataFrame | None, table: str, label: str) -> str:
     if rob is None:
         return "not run"
     claim = RATE_CLAIM if table == "rate" else label
@@ -76,7 +76,7 @@ def summary_section(
                 cells.append(verdict_cell(r))
                 points.append((label, name, r["our_pct"], r["our_pct_lo"], r["our_pct_hi"],
                                r["paper_pct"]))  # fmt: skip
-        cells += [_grid_cell(rob, table, e, c, label), _bench_cell(bench, table)]
+        cells += [_grid_cell(rob, table, label), _bench_cell(bench, table)]
         rows.append(cells)
     fig = summary_figure(points, rob, results_dir)
     out = [

@@ -16,7 +16,7 @@ from ...analysis.tables import METHOD_LABEL, METHODS, curve_bands, direction, se
 from ...analysis.writers import csv_bytes, interval_text, md_table
 from ...protocol import EXPERIMENTS
 from ...store.atomic import atomic_write_bytes
-from ...store.runfolder import RunLog, finished_run, finished_runs
+from ...store.runfolder import RunLog, finished_run, finished_runs, run_folder
 from .plan import SCENES, plan, root
 
 TEAM_LABEL = {"overall": "all agents", "detection": "adversaries", "interference": "good agents"}
@@ -162,8 +162,6 @@ def paper_scene_runs(results: Path) -> dict[str, list[RunLog]]:
 def plan_runs(results: Path, **plan_args) -> tuple[list[RunLog], Path]:
     """The finished runs of ``plan(results, **plan_args)`` (config hashes checked) and the
     folder the plan trains into (``benchmark/`` or, for ``--quick``, ``benchmark/quick/``)."""
-    from ...store.runfolder import run_folder
-
     runs, out = [], root(results)
     for cfg, where in plan(results, **plan_args):
         out = where
@@ -182,7 +180,6 @@ def write(results: Path, is_quick: bool = False, **plan_args) -> list[Path]:
         groups.update(paper_scene_runs(results))
     df = benchmark_table(groups)
     bands = curve_bands(runs, experiments=SCENES)
-    out.mkdir(parents=True, exist_ok=True)
     paths = [out / "table.csv", out / "table.md", out / "curve_bands.csv"]
     atomic_write_bytes(paths[0], csv_bytes(df))
     atomic_write_bytes(paths[1], table_markdown(df, is_quick).encode())

@@ -1,11 +1,7 @@
 """``reproduce env-curves``: the training curves of the runs on PettingZoo envs
-(``reproduce train --env``, ``reproduce/run/env_run.py``), one figure per env.
-
-``<results>/env_runs/<env>/fig_curves.png``: panel (a) Overall (every agent's return
-summed, PARL's ``episode_reward``), then one panel per team (agent-name prefix,
-``store.runfolder.prefix_of``); each line one run (method, seed): the means over non-overlapping
-windows of the run's ``window`` episodes (D21), plotted at each window's end.
-"""
+(``reproduce train --env``), one ``<results>/env_runs/<env>/fig_curves.png`` per env:
+Overall (every agent's return summed, PARL's ``episode_reward``), then one panel per team
+(agent-name prefix); each line one run, its window means (D21) at each window's end."""
 
 from __future__ import annotations
 

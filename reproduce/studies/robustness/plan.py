@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ...store.runfolder import RunLog, finished_run
+from ...store.runfolder import RunLog, finished_run, run_folder
 
 SEEDS = (0, 1, 2, 3, 4)
 EXPERIMENTS = ("prediction", "tracking")
@@ -114,8 +114,6 @@ def reading_runs(
 ) -> list[RunLog]:
     """The finished runs a reading's verdicts rest on: its MPT-NCE runs and its MADDPG
     baseline, ``seeds`` only (so every column rests on the same seeds)."""
-    from ...store.runfolder import run_folder
-
     out = []
     for e in EXPERIMENTS:
         for m in ("maddpg", "mptnce"):

@@ -152,7 +152,6 @@ def write(
     """``robustness/table.csv`` and ``table.md`` from the finished runs."""
     df = robustness_table(results, readings, seeds, is_quick)
     out = root(results) / "quick" if is_quick else root(results)
-    out.mkdir(parents=True, exist_ok=True)
     paths = [out / "table.csv", out / "table.md"]
     atomic_write_bytes(paths[0], csv_bytes(df))
     atomic_write_bytes(paths[1], table_markdown(df, readings, seeds, is_quick).encode())
