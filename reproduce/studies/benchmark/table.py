@@ -150,8 +150,7 @@ def paper_scene_runs(results: Path) -> dict[str, list[RunLog]]:
     """The paper scenes' finished protocol runs, by ``"<experiment> (<reading>)"``."""
     out = {}
     for reading, folder in PAPER_READINGS:
-        path = Path(results) / folder
-        runs = finished_runs(path) if path.exists() else []
+        runs = finished_runs(Path(results) / folder)
         for e in EXPERIMENTS:
             chosen = [r for r in runs if r.experiment == e]
             if chosen:

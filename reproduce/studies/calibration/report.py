@@ -4,7 +4,6 @@ side. Absent (no section) when the results folder holds no calibration."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -59,7 +58,7 @@ def calibration_sections(
     sel_path = results_dir / "calibration" / "selection.json"
     if not (results_dir / "calibration" / "table.md").exists() or not sel_path.exists():
         return []
-    chosen = json.loads(sel_path.read_text())
+    chosen = cal.read_selection(results_dir)
     out = [
         "",
         "## Scene calibration",
@@ -91,8 +90,7 @@ def calibration_sections(
             f"- {e}: `{s['candidate']}` selected, loss {s['loss']:.3f} against the "
             f"tolerance {cal.TOLERANCE} ({status}); the Table 5 held-out check {held}{cross}."
         )
-    runs_root = cal.calibrated_root(results_dir) / "runs"
-    runs = finished_runs(runs_root) if runs_root.exists() else []
+    runs = finished_runs(cal.calibrated_root(results_dir) / "runs")
     if calibrated is None:
         calibrated = compute_tables(runs)
     expected = len(cal.PROTOCOL_SEEDS) * len(cal.METHODS) * len(chosen)

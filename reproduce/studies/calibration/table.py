@@ -26,11 +26,8 @@ AGGREGATIONS = ("sum", "team_mean", "count_weighted")
 
 
 def _seed_rows(c: cal.Candidate, results: Path) -> list[dict]:
-    root = cal.run_root(results, c) / "runs"
-    if not root.exists():
-        return []
     out = []
-    for run in finished_runs(root):
+    for run in finished_runs(cal.run_root(results, c) / "runs"):
         if run.experiment != c.experiment or run.method != "maddpg":
             continue
         m = metrics.run_metrics(run)
@@ -83,9 +80,8 @@ def calibration_frame(results: Path) -> pd.DataFrame:
         )
         row["matched"] = bool(seeds) and row["loss"] <= cal.TOLERANCE
         for k in metrics.CURVES:
-            times = [r[f"time_{k}"] for r in seeds]
             # a curve that never stabilised counts as the whole budget (censored)
-            vals = [t if t is not None else EPISODES for t in times]
+            vals = [EPISODES if r[f"time_{k}"] is None else r[f"time_{k}"] for r in seeds]
             row[f"stable_time_{k}"] = float(np.mean(vals)) if vals else math.nan
             row[f"paper_time_{k}"] = t5[(c.experiment, k)].maddpg
         row["held_out_pass"] = bool(seeds) and all(
@@ -96,9 +92,8 @@ def calibration_frame(results: Path) -> pd.DataFrame:
     df = pd.DataFrame(rows)
     df["selected"] = False
     for e in cal.EXPERIMENTS:
-        sub = df[(df["experiment"] == e) & (df["n_seeds"] > 0)]
         # the default reading is the reference, not a candidate for selection
-        sub = sub[sub["candidate"] != "default"]
+        sub = df[(df["experiment"] == e) & (df["n_seeds"] > 0) & (df["candidate"] != "default")]
         cands = [cal.candidate(e, n) for n in sub["candidate"]]
         best = cal.select(dict(zip(sub["candidate"], sub["loss"], strict=True)), cands)
         if best is not None:

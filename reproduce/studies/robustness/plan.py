@@ -72,9 +72,7 @@ def _config(
         )
     cfg = ExperimentConfig(experiment=experiment, method=method, seed=seed,
                            env=dict(chosen[experiment]["env"]))  # fmt: skip
-    over: dict[str, Any] = {}
-    if reading.maddpg:
-        over["maddpg"] = dict(reading.maddpg)
+    over = {"maddpg": dict(reading.maddpg)} if reading.maddpg else {}
     if method == "mptnce" and reading.mptnce:
         over["mptnce"] = dict(reading.mptnce)
     shared = reading.name == "default" or (method == "maddpg" and not reading.maddpg)
@@ -95,18 +93,14 @@ def plan(
     """``(config, root)`` of every run the readings need and do not share, seed-major
     (each reading gets a seed of both experiments before any gets two). The ``default``
     reading and the shared MADDPG runs are the calibrated protocol's."""
-    out, seen = [], set()
+    out: dict[tuple[str, str], tuple] = {}  # the first of each (config, folder), in order
     for s in seeds:
         for name in readings:
-            reading = BY_NAME[name]
             for e in EXPERIMENTS:
                 for m in ("maddpg", "mptnce"):
-                    cfg, where = _config(results, reading, e, m, s, is_quick)
-                    key = (cfg.hash(), str(where))
-                    if key not in seen:
-                        seen.add(key)
-                        out.append((cfg, where))
-    return out
+                    cfg, where = _config(results, BY_NAME[name], e, m, s, is_quick)
+                    out.setdefault((cfg.hash(), str(where)), (cfg, where))
+    return list(out.values())
 
 
 def reading_runs(

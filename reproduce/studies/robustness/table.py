@@ -31,8 +31,7 @@ def robustness_table(
     table / experiment / curve and the paper's % (NaN for the prediction rate)."""
     rows = []
     for name in readings:
-        reading = BY_NAME[name]
-        runs = reading_runs(results, reading, seeds, is_quick)
+        runs = reading_runs(results, BY_NAME[name], seeds, is_quick)
         sm = seed_metrics(runs)
         frames = {"table4": table4(sm), "table5": table5(sm)}
         pr = prediction_table(runs)
@@ -106,9 +105,8 @@ def table_markdown(
     is_quick: bool = False,
 ) -> str:
     header = ["claim or row", *readings]
-    claims = list(dict.fromkeys(df["claim"]))
     rows = []
-    for claim in claims:
+    for claim in dict.fromkeys(df["claim"]):
         cells = [claim]
         for name in readings:
             sel = df[(df["claim"] == claim) & (df["reading"] == name)]
@@ -158,8 +156,7 @@ def write(
     return paths + figure(df, out, readings)
 
 
-PANELS = (("table4", "prediction"), ("table4", "tracking"),
-          ("table5", "prediction"), ("table5", "tracking"))  # fmt: skip
+PANELS = tuple((table, e) for table in ("table4", "table5") for e in EXPERIMENTS)
 PANEL_TITLE = {"table4": "Table 4 (stable reward)", "table5": "Table 5 (stable time)"}
 CURVES = ("overall", "detection", "interference")
 
