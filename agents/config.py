@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import field
-from typing import Annotated, Any, Literal, Self, get_args
+from typing import Annotated, Any, Literal, Self
 
 from pydantic import ConfigDict, Field, Strict, StrictBool, TypeAdapter, WrapValidator
 from pydantic.dataclasses import dataclass
@@ -28,12 +28,6 @@ Lookahead = Literal["lookahead", "none"]
 ClipMode = Literal["per_tensor", "global"]
 TargetAction = Literal["sample", "greedy"]
 UpdateOrder = Literal["simultaneous", "sequential"]
-TARGET_FORMS = get_args(TargetForm)
-OWN_Q_MODES = get_args(OwnQ)
-LOOKAHEAD_MODES = get_args(Lookahead)
-CLIP_MODES = get_args(ClipMode)
-TARGET_ACTIONS = get_args(TargetAction)
-UPDATE_ORDERS = get_args(UpdateOrder)
 
 
 def _keep_int(value: Any, as_float: Any) -> Any:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from dataclasses import field
-from typing import Annotated, Any, ClassVar, Literal, get_args
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import (
     BeforeValidator,
@@ -34,14 +34,6 @@ MutationMode = Literal["once", "cumulative", "random"]
 ArenaScaling = Literal["walls_only", "layout", "uniform"]
 BoundaryPenalty = Literal["open_only", "always", "never"]
 Eq11Targets = Literal["all", "red"]
-INTEGRATORS = get_args(Integrator)
-ARENAS = get_args(Arena)
-HIDDEN_RULES = get_args(HiddenRule)
-CREDITS = get_args(Credit)
-MUTATION_MODES = get_args(MutationMode)
-ARENA_SCALINGS = get_args(ArenaScaling)
-BOUNDARY_PENALTIES = get_args(BoundaryPenalty)
-EQ11_TARGETS = get_args(Eq11Targets)
 BODY_SIZES = (
     "detector_radius",
     "detector_max_speed",

@@ -123,9 +123,6 @@ class SceneParallelEnv(ParallelEnv):
             raise RuntimeError("call reset() before render()")
         return render_frame(self._vec.scene, self._vec.state, world=0)
 
-    def close(self) -> None:
-        pass
-
     # ----------------------------------------------------------------------------
     def _check_name(self, agent: str) -> str:
         if agent not in self._index:
