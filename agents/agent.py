@@ -33,6 +33,7 @@ from agents.mptnce import MPTNCE
 from agents.replay import JointReplay
 
 CHECKPOINT_FORMAT = 1
+COUNTERS = ("env_steps", "learn_checks", "learn_rounds")
 
 
 def resolve_device(name: str) -> torch.device:
@@ -226,10 +227,7 @@ class MultiAgent:
         states, the replay memory, every RNG state and the counters."""
         return {
             "format": CHECKPOINT_FORMAT,
-            "obs_dims": list(self.layout.obs_dims),
-            "act_dim": self.layout.stored_act_dim(),
-            "config": self.config.to_dict(),
-            "mptnce": None if self.mptnce is None else asdict(self.mptnce),
+            **self._identity(),
             "seed": self.seed,
             "algorithm": self.algorithm.state_dict(),
             "replay": self.replay.state_dict(),
@@ -238,24 +236,23 @@ class MultiAgent:
                 "act": self.act_generator.get_state(),
                 "learn": self.learn_generator.get_state(),
             },
-            "counters": {
-                "env_steps": self.env_steps,
-                "learn_checks": self.learn_checks,
-                "learn_rounds": self.learn_rounds,
-            },
+            "counters": {name: getattr(self, name) for name in COUNTERS},
+        }
+
+    def _identity(self) -> dict:
+        """What a checkpoint must share with the agent that loads it."""
+        return {
+            "obs_dims": list(self.layout.obs_dims),
+            "act_dim": self.layout.stored_act_dim(),
+            "config": self.config.to_dict(),
+            "mptnce": None if self.mptnce is None else asdict(self.mptnce),
         }
 
     def load_state_dict(self, state: dict) -> None:
         """Restore ``state_dict()`` output; the layout and configs must match this object's."""
         if state.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"checkpoint format {state.get('format')!r} != {CHECKPOINT_FORMAT}")
-        mine = {
-            "obs_dims": list(self.layout.obs_dims),
-            "act_dim": self.layout.stored_act_dim(),
-            "config": self.config.to_dict(),
-            "mptnce": None if self.mptnce is None else asdict(self.mptnce),
-        }
-        for key, value in mine.items():
+        for key, value in self._identity().items():
             if _plain(state[key]) != _plain(value):
                 raise ValueError(f"checkpoint {key} {state[key]!r} != this agent's {value!r}")
         self.algorithm.load_state_dict(state["algorithm"])
@@ -263,9 +260,8 @@ class MultiAgent:
         self.replay.rng.bit_generator.state = state["rng"]["index"]
         self.act_generator.set_state(state["rng"]["act"])
         self.learn_generator.set_state(state["rng"]["learn"])
-        self.env_steps = int(state["counters"]["env_steps"])
-        self.learn_checks = int(state["counters"]["learn_checks"])
-        self.learn_rounds = int(state["counters"]["learn_rounds"])
+        for name in COUNTERS:
+            setattr(self, name, int(state["counters"][name]))
 
     def save(self, path: str | os.PathLike) -> None:
         torch.save(self.state_dict(), path)
@@ -285,7 +281,7 @@ class MultiAgent:
             None if state["mptnce"] is None else MPTNCEConfig.from_dict(state["mptnce"]),
             seed=state["seed"],
         )
-        agent.load(path)
+        agent.load_state_dict(state)
         return agent
 
 
