@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import accumulate
 
 
 @dataclass(frozen=True)
@@ -68,15 +69,10 @@ class AgentLayout:
         self.uniform_actions = len(set(act_dims)) == 1
         self.n_agents = len(obs_dims)
 
-        shapes_in_order: list[tuple[int, int]] = []
-        for shape in zip(obs_dims, act_dims, strict=True):
-            if shape not in shapes_in_order:
-                shapes_in_order.append(shape)
+        shapes = list(zip(obs_dims, act_dims, strict=True))
         groups, order = [], []
-        for g, (d, a) in enumerate(shapes_in_order):
-            members = tuple(
-                i for i, s in enumerate(zip(obs_dims, act_dims, strict=True)) if s == (d, a)
-            )
+        for g, (d, a) in enumerate(dict.fromkeys(shapes)):  # in order of first appearance
+            members = tuple(i for i, s in enumerate(shapes) if s == (d, a))
             groups.append(Group(g, d, len(order), len(order) + len(members), members, a))
             order.extend(members)
         self.groups: tuple[Group, ...] = tuple(groups)
@@ -89,14 +85,10 @@ class AgentLayout:
             next(g.index for g in groups if i in g.members) for i in range(self.n_agents)
         )
 
-        offsets, acc = [], 0
-        for d in obs_dims:
-            offsets.append(acc)
-            acc += d
-        self.obs_offset: tuple[int, ...] = tuple(offsets)
+        self.obs_offset: tuple[int, ...] = tuple(accumulate(obs_dims, initial=0))[:-1]
         """Column of agent i's first observation entry in the joint critic input."""
-        self.obs_total = acc
-        self.joint_dim = acc + sum(act_dims)
+        self.obs_total = sum(obs_dims)
+        self.joint_dim = self.obs_total + sum(act_dims)
         """Critic input size: all observations, then all actions (PARL's concat order)."""
 
     def act_offset(self, agent: int) -> int:
