@@ -52,11 +52,9 @@ def _select(obj, rows: slice, shared: tuple[str, ...] = ()):
     out = {}
     for f in fields(obj):
         v = getattr(obj, f.name)
-        if f.name in shared or not isinstance(v, Tensor | tuple):
-            pass
-        elif isinstance(v, tuple):
+        if isinstance(v, tuple) and f.name not in shared:
             v = tuple(t[rows] for t in v)
-        else:
+        elif isinstance(v, Tensor) and f.name not in shared:
             v = v[rows]
         out[f.name] = v
     return type(obj)(**out)
@@ -105,6 +103,15 @@ class Noise:
         return _select(self, rows, ("target",) if self.target.shape[0] == 1 else ())
 
 
+def _own_slots(x: Tensor, learners: slice, slots: slice) -> Tensor:
+    """Learner m's own slot ``slots[m]`` of ``x [K, B, S, d]`` at its row ``learners[m]``, or
+    of ``x [1, B, S, d]`` (shared by all learners) -> ``[M, B, d]`` (a view)."""
+    if x.shape[0] == 1:
+        return x[0, :, slots].transpose(0, 1)
+    x = x[learners, :, slots]  # [M, B, M, d]: learner × slot
+    return torch.diagonal(x, dim1=0, dim2=2).permute(2, 0, 1)
+
+
 class PlanPart:
     """The learners of one group inside a learner range: learner slots ``k`` are the group
     stack's members ``local`` (both contiguous, as groups are contiguous in position)."""
@@ -124,13 +131,8 @@ class PlanPart:
         )
 
     def own(self, per_group: tuple[Tensor, ...]) -> Tensor:
-        """Each learner's own slot of ``per_group[g] [K, B, G_g, d]`` (or ``[1, B, G_g, d]``,
-        shared by all learners) -> ``[M, B, d]`` (a view)."""
-        x = per_group[self.g]
-        if x.shape[0] == 1:
-            return x[0, :, self.local].transpose(0, 1)
-        x = x[self.k, :, self.local]  # [M, B, M, d]: learner × member
-        return torch.diagonal(x, dim1=0, dim2=2).permute(2, 0, 1)
+        """Each learner's own slot of ``per_group[g] [K, B, G_g, d]`` -> ``[M, B, d]``."""
+        return _own_slots(per_group[self.g], self.k, self.local)
 
     def own_obs_weight(self, w1: Tensor) -> Tensor:
         """Rows of the learners' critic first layers (``w1 [K, D, H]``) that read each one's
@@ -153,12 +155,8 @@ class LearnerPlan:
         self._act_rows = torch.tensor([layout.own_act_rows(i) for i in agents], device=device)
 
     def own_act(self, act: Tensor) -> Tensor:
-        """Each learner's own action slot of ``act [K, B, N, A]`` (or ``[1, B, N, A]``,
-        shared) -> ``[K, B, A]`` (a view)."""
-        if act.shape[0] == 1:
-            return act[0, :, self.rows].transpose(0, 1)
-        x = act[:, :, self.rows]  # [K, B, K, A]
-        return torch.diagonal(x, dim1=0, dim2=2).permute(2, 0, 1)
+        """Each learner's own action slot of ``act [K, B, N, A]`` -> ``[K, B, A]``."""
+        return _own_slots(act, slice(None), self.rows)
 
     def own_act_weight(self, w1: Tensor) -> Tensor:
         """Rows of each learner's critic first layer (``w1 [K, D, H]``) that read its own

@@ -86,13 +86,6 @@ class LearnStats:
     target: Tensor
     own_critic_loss: Tensor | None = None
 
-    def to_dict(self) -> dict[str, list[float]]:
-        return {
-            f.name: getattr(self, f.name).tolist()
-            for f in fields(self)
-            if getattr(self, f.name) is not None
-        }
-
 
 @dataclass
 class Trainable:
@@ -452,8 +445,7 @@ class MADDPG:
         idx = self._to_agent_order
         if idx is None:
             return stats
-        values = {f.name: getattr(stats, f.name) for f in fields(LearnStats)}
-        return LearnStats(**{k: None if v is None else v[idx] for k, v in values.items()})
+        return LearnStats(**{k: None if v is None else v[idx] for k, v in vars(stats).items()})
 
     # ----------------------------------------------------------------- state -----------
     def optimizers(self) -> dict[str, StackedAdam]:
