@@ -7,7 +7,7 @@ MPE's ``core.py`` (see ``docs/scenarios.md``); ``integrator="farama"`` follows m
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -32,15 +32,8 @@ class WorldState:
     t: int = 0
 
     def copy(self) -> WorldState:
-        return WorldState(
-            self.pos.copy(),
-            self.vel.copy(),
-            self.radius.copy(),
-            self.accel.copy(),
-            self.comm.copy(),
-            self.mutated.copy(),
-            self.t,
-        )
+        arrays = {f.name: getattr(self, f.name).copy() for f in fields(self) if f.name != "t"}
+        return WorldState(**arrays, t=self.t)
 
 
 @dataclass(frozen=True)

@@ -83,16 +83,13 @@ def save_episode(
             actions = policy(obs)
         obs, *_ = env.step(actions)
         frames.append(render_frame(env._vec.scene, env.world))
-    paths = []
-    for i, f in enumerate(frames):
-        p = out / f"{stem}_{i:03d}.png"
-        Image.fromarray(f).save(p)
-        paths.append(p)
-    gif = out / f"{stem}.gif"
     images = [Image.fromarray(f) for f in frames]
+    paths = [out / f"{stem}_{i:03d}.png" for i in range(len(images))]
+    for image, p in zip(images, paths, strict=True):
+        image.save(p)
+    gif = out / f"{stem}.gif"
     images[0].save(gif, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
-    paths.append(gif)
-    return paths
+    return [*paths, gif]
 
 
 def _random_action(space, rng: np.random.Generator):

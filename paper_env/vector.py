@@ -150,11 +150,10 @@ class VectorEnv:
                 raise ValueError(
                     f"expected a list of {n} per-agent action arrays, got {len(actions)}"
                 )
-            out = [
+            return [
                 self._check_box(a, (w, d), self.agent_names[i])
                 for i, (a, d) in enumerate(zip(actions, self.action_dims, strict=True))
             ]
-            return out
         if len(set(self.action_dims)) != 1:
             raise ValueError(
                 f"this scene's action sizes differ ({self.action_dims}); pass a list of arrays"

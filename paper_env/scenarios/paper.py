@@ -56,23 +56,16 @@ class PaperScene(Scenario):
         )
         # hidden areas have collide = False: they exert no contact force
         self.bodies = Bodies(a, a + n_obs, max_speed, np.ones(a))
-        self.styles = (
-            [EntityStyle(n, "agent", BLUE) for n in self.agent_names[: self.n_det]]
-            + [
-                EntityStyle(n, "agent", RED)
-                for n in self.agent_names[self.n_det : self.n_det + self.n_red]
-            ]
-            + [
-                EntityStyle(n, "mutable", PURPLE)
-                for n in self.agent_names[self.n_det + self.n_red :]
-            ]
-            + [EntityStyle(f"obstacle_{i}", "obstacle", BLACK) for i in range(n_obs)]
-            + [EntityStyle(f"hidden_{i}", "hidden", GRAY) for i in range(n_hid)]
-        )
+        looks = [("agent", BLUE)] * self.n_det + [("agent", RED)] * self.n_red
+        looks += [("mutable", PURPLE)] * self.n_mut
+        self.styles = [
+            EntityStyle(n, *look) for n, look in zip(self.agent_names, looks, strict=True)
+        ]
+        self.styles += [EntityStyle(f"obstacle_{i}", "obstacle", BLACK) for i in range(n_obs)]
+        self.styles += [EntityStyle(f"hidden_{i}", "hidden", GRAY) for i in range(n_hid)]
         self.max_cycles = c.max_cycles
         self.arena_half = c.half_extent if c.arena == "walls" else None
         self.red_box = c.red_box
-        self.red_rows = slice(self.n_det, a)  # red and purple agents share the box rule (D18)
         self._others_det = others_index(self.det, a)
         self._others_tgt = others_index(self.tgt, a)
         self._tgt_others = others_index(np.arange(self.n_tgt), self.n_tgt) + self.n_det
@@ -114,7 +107,7 @@ class PaperScene(Scenario):
         if self.arena_half is not None:
             clamp_to_box(state, slice(0, self.n_agents), self.arena_half)
         if self.red_box is not None:
-            clamp_to_box(state, self.red_rows, self.red_box)
+            clamp_to_box(state, self._t, self.red_box)  # red and purple agents alike (D18)
 
     # ----- rewards, infos, mutation --------------------------------------------
     def evaluate(
@@ -177,7 +170,7 @@ class PaperScene(Scenario):
         (2), landmarks (2L), every agent's masked relative position (2A), every agent's
         masked velocity (2A), in-area flags (H)."""
         a, n_lm, n_hid = self.n_agents, self.n_entities - self.n_agents, len(self.hidden)
-        lm, ag, sv = 4, 4 + 2 * n_lm, 4 + 2 * n_lm + 2 * a
+        ag, sv = 4 + 2 * n_lm, 4 + 2 * n_lm + 2 * a
         fl = sv + 2 * a
         head = list(range(4 + 2 * n_lm))
         flags = list(range(fl, fl + n_hid))
@@ -191,7 +184,7 @@ class PaperScene(Scenario):
         for i, others in enumerate(self._others_tgt):
             rows.append(head + pairs(ag, others) + flags + pairs(sv, self._tgt_others[i]))
         width = max(len(r) for r in rows)
-        assert lm == 4 and [len(r) for r in rows] == self.obs_dims
+        assert [len(r) for r in rows] == self.obs_dims
         return np.array([r + [0] * (width - len(r)) for r in rows])
 
     def observe(self, state: WorldState, in_area: np.ndarray | None = None) -> list[np.ndarray]:
