@@ -21,14 +21,25 @@ DARK = (0.25, 0.25, 0.25)
 class _Chase(Scenario):
     """Adversaries (first) chase good agents; shared pieces of both MPE scenes."""
 
-    def _layout(self, n_adv: int, n_good: int, good_radius: float) -> None:
+    def _layout(self, config, good_radius: float, names: list[str]) -> None:
+        """What both scenes set alike: agents (``names``, adversaries first), their sizes,
+        speeds, accelerations and colours, the colliders (agents, then obstacles)."""
+        self.config = config
+        n_adv, n_good = config.num_adversaries, config.num_good
+        a = n_adv + n_good
         self.n_adv, self.n_good = n_adv, n_good
         self.adv = np.arange(n_adv)
-        self.good = np.arange(n_adv, n_adv + n_good)
+        self.good = np.arange(n_adv, a)
         self.agent_radius = np.array([0.075] * n_adv + [good_radius] * n_good)
         self.max_speed = np.array([1.0] * n_adv + [1.3] * n_good)
         self.accel = np.array([3.0] * n_adv + [4.0] * n_good)
-        self._others = others_index(np.arange(n_adv + n_good), n_adv + n_good)
+        self._others = others_index(np.arange(a), a)
+        self.agent_names = names
+        self.bodies = Bodies(a, a + config.num_obstacles, self.max_speed, np.ones(a))
+        self.styles = [
+            EntityStyle(n, "agent", RED if i < n_adv else GREEN) for i, n in enumerate(names)
+        ]
+        self.max_cycles = config.max_cycles
 
     def reset(self, rng: np.random.Generator, n_worlds: int) -> WorldState:
         # MPE's draw order: every agent, then every landmark
@@ -48,22 +59,14 @@ class SimpleTag(_Chase):
     """``simple_tag``: 3 adversaries (r 0.075, accel 3, max 1.0), 1 good agent, 2 obstacles."""
 
     def __init__(self, config: SimpleTagConfig) -> None:
-        c = self.config = config
-        self._layout(c.num_adversaries, c.num_good, 0.05)
+        c = config
+        names = [f"adversary_{i}" for i in range(c.num_adversaries)]
+        self._layout(c, 0.05, names + [f"agent_{i}" for i in range(c.num_good)])
         a = c.num_adversaries + c.num_good
-        self.agent_names = [f"adversary_{i}" for i in range(c.num_adversaries)] + [
-            f"agent_{i}" for i in range(c.num_good)
-        ]
         self.base_radius = np.concatenate([self.agent_radius, [0.2] * c.num_obstacles])
-        self.bodies = Bodies(a, a + c.num_obstacles, self.max_speed, np.ones(a))
-        self.styles = [
-            EntityStyle(n, "agent", RED if i < c.num_adversaries else GREEN)
-            for i, n in enumerate(self.agent_names)
-        ]
         self.styles += [
             EntityStyle(f"landmark_{i}", "obstacle", DARK) for i in range(c.num_obstacles)
         ]
-        self.max_cycles = c.max_cycles
         lm = c.num_obstacles
         self.obs_dims = [
             4 + 2 * lm + 2 * (a - 1) + 2 * (c.num_good - (0 if i < c.num_adversaries else 1))
@@ -105,29 +108,20 @@ class WorldComm(_Chase):
     2 good agents (r 0.045), 1 obstacle, 2 food, 2 forests that hide who is inside."""
 
     def __init__(self, config: WorldCommConfig) -> None:
-        c = self.config = config
-        self._layout(c.num_adversaries, c.num_good, 0.045)
+        c = config
+        names = ["leadadversary_0"] + [f"adversary_{i}" for i in range(c.num_adversaries - 1)]
+        self._layout(c, 0.045, names + [f"agent_{i}" for i in range(c.num_good)])
         a = c.num_adversaries + c.num_good
         self.dim_c = 4
-        self.agent_names = ["leadadversary_0"] + [
-            f"adversary_{i}" for i in range(c.num_adversaries - 1)
-        ]
-        self.agent_names += [f"agent_{i}" for i in range(c.num_good)]
         n_ob, n_fd, n_fr = c.num_obstacles, c.num_food, c.num_forests
         self.food = np.arange(a + n_ob, a + n_ob + n_fd)
         self.forests = np.arange(a + n_ob + n_fd, a + n_ob + n_fd + n_fr)
         self.base_radius = np.concatenate(
             [self.agent_radius, [0.2] * n_ob, [0.03] * n_fd, [0.3] * n_fr]
         )
-        self.bodies = Bodies(a, a + n_ob, self.max_speed, np.ones(a))
-        self.styles = [
-            EntityStyle(n, "agent", RED if i < c.num_adversaries else GREEN)
-            for i, n in enumerate(self.agent_names)
-        ]
         self.styles += [EntityStyle(f"obstacle_{i}", "obstacle", DARK) for i in range(n_ob)]
         self.styles += [EntityStyle(f"food_{i}", "food", (0.15, 0.15, 0.65)) for i in range(n_fd)]
         self.styles += [EntityStyle(f"forest_{i}", "hidden", (0.6, 0.9, 0.6)) for i in range(n_fr)]
-        self.max_cycles = c.max_cycles
         n_lm = n_ob + n_fd + n_fr
         base = 4 + 2 * n_lm + 2 * (a - 1) + n_fr
         self.obs_dims = [base + 2 * c.num_good + 4] * c.num_adversaries + [
