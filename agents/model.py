@@ -22,7 +22,7 @@ Stacks are indexed by *position* (``agents/layout.py``).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import torch
 from torch import Tensor, nn
@@ -180,40 +180,35 @@ class MAModel(nn.Module):
     def get_actor_params(self) -> list[Tensor]:
         return [p for actor in self.actors for p in actor.params()]
 
-    def _agent_stacks(self, agent: int) -> dict[str, tuple[StackedMLP, int]]:
+    def _agent_params(self, agent: int) -> Iterator[tuple[str, Tensor]]:
+        """Each of one agent's parameters: its PARL name and its row of the stack."""
         p = self.layout.position[agent]
         g = self.layout.groups[self.layout.group_of[agent]]
-        out = {"actor": (self.actors[g.index], p - g.start), "critic": (self.critic, p)}
+        stacks = {"actor": (self.actors[g.index], p - g.start), "critic": (self.critic, p)}
         if self.own_critics is not None:
-            out["own_critic"] = (self.own_critics[g.index], p - g.start)
-        return out
+            stacks["own_critic"] = (self.own_critics[g.index], p - g.start)
+        for net, (stack, row) in stacks.items():
+            for layer in (1, 2, 3):
+                for k in ("w", "b"):
+                    yield f"{net}/fc{layer}/{k}", getattr(stack, f"{k}{layer}")[row]
 
     def agent_state(self, agent: int) -> dict[str, Tensor]:
         """One agent's networks as PARL names them: ``actor/fc1/w`` ``[in, out]`` (Paddle's
         Linear convention), ``actor/fc1/b``, …, ``critic/fc3/b`` (``own_critic/*`` for D10)."""
-        out = {}
-        for net, (stack, row) in self._agent_stacks(agent).items():
-            for layer in (1, 2, 3):
-                for k in ("w", "b"):
-                    out[f"{net}/fc{layer}/{k}"] = getattr(stack, f"{k}{layer}")[row].detach()
-        return out
+        return {name: t.detach() for name, t in self._agent_params(agent)}
 
     @torch.no_grad()
     def load_agent_state(self, agent: int, state: dict[str, Tensor]) -> None:
         """Copy ``agent_state``-style tensors (numpy or torch) into agent ``agent``'s slices."""
-        for net, (stack, row) in self._agent_stacks(agent).items():
-            for layer in (1, 2, 3):
-                for k in ("w", "b"):
-                    name = f"{net}/fc{layer}/{k}"
-                    if name not in state:
-                        continue
-                    dst = getattr(stack, f"{k}{layer}")[row]
-                    src = torch.as_tensor(state[name], dtype=dst.dtype)
-                    if tuple(src.shape) != tuple(dst.shape):
-                        raise ValueError(
-                            f"agent {agent} {name}: shape {tuple(src.shape)} != {tuple(dst.shape)}"
-                        )
-                    dst.copy_(src)
+        for name, dst in self._agent_params(agent):
+            if name not in state:
+                continue
+            src = torch.as_tensor(state[name], dtype=dst.dtype)
+            if tuple(src.shape) != tuple(dst.shape):
+                raise ValueError(
+                    f"agent {agent} {name}: shape {tuple(src.shape)} != {tuple(dst.shape)}"
+                )
+            dst.copy_(src)
 
     @torch.no_grad()
     def sync_weights_to(self, target: MAModel, decay: float) -> None:
