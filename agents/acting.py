@@ -33,11 +33,6 @@ class PaddedActors:
         self._weights: list[Tensor] = []
         self._inputs: dict[int, np.ndarray] = {}  # worlds -> padded input buffer [N, E, d_max]
 
-    def _refresh(self) -> None:
-        versions = tuple(p._version for p in self._params)
-        if versions != self._versions:
-            self._rebuild(versions)
-
     @torch.no_grad()
     def _rebuild(self, versions: tuple[int, ...]) -> None:
         n, hidden, a = self.layout.n_agents, self.model.actors[0].hidden, self.layout.act_dim
@@ -60,7 +55,9 @@ class PaddedActors:
         """Logits of every agent ``[N, E, A]`` (position order) from ``obs_list[i] [E, d_i]``
         (agent order, shapes already checked). No autograd graph is built: the padded copy
         does not require gradients (and skipping ``no_grad`` saves its µs per call)."""
-        self._refresh()
+        versions = tuple(p._version for p in self._params)
+        if versions != self._versions:
+            self._rebuild(versions)
         buf = self._inputs.get(worlds)
         if buf is None:
             buf = self._inputs[worlds] = np.zeros(

@@ -94,7 +94,10 @@ class JointReplay:
         CPU the rows are written in place (same float32 values as ``add``)."""
         e = act.shape[0]
         if self._views is None or e > self.capacity or self.ptr + e > self.capacity:
-            self.add(*self._as_tensors(obs_list, act, rew, next_obs_list, done))
+            obs, next_obs = self._grouped(obs_list), self._grouped(next_obs_list)
+            self.add(
+                obs, self._positions(act), self._positions(rew), next_obs, self._positions(done)
+            )
             return
         rows = slice(self.ptr, self.ptr + e)
         order = self.layout.order
@@ -109,28 +112,15 @@ class JointReplay:
         self.ptr = (self.ptr + e) % self.capacity
         self.size = min(self.size + e, self.capacity)
 
-    def _as_tensors(self, obs_list, act, rew, next_obs_list, done):
-        """``add_arrays``' numpy inputs as ``add``'s tensors (groups stacked, position order)."""
+    def _grouped(self, xs: list[np.ndarray]) -> list[Tensor]:
+        """Per-agent numpy arrays (agent order) as ``add``'s per-group tensors."""
+        stacked = (np.stack([xs[i] for i in g.members], axis=1) for g in self.layout.groups)
+        return [torch.from_numpy(x.astype(np.float32)).to(self.device) for x in stacked]
 
-        def grouped(xs):
-            return [
-                torch.from_numpy(
-                    np.stack([xs[i] for i in g.members], axis=1).astype(np.float32)
-                ).to(self.device)
-                for g in self.layout.groups
-            ]
-
-        def positions(x):
-            x = x if self.layout.identity_order else x[:, list(self.layout.order)]
-            return torch.from_numpy(np.asarray(x, dtype=np.float32)).to(self.device)
-
-        return (
-            grouped(obs_list),
-            positions(act),
-            positions(rew),
-            grouped(next_obs_list),
-            positions(done),
-        )
+    def _positions(self, x: np.ndarray) -> Tensor:
+        """A numpy ``[E, N, ...]`` array (agent order) as ``add``'s tensor (position order)."""
+        x = x if self.layout.identity_order else x[:, list(self.layout.order)]
+        return torch.from_numpy(np.asarray(x, dtype=np.float32)).to(self.device)
 
     def sample_indices(self, n_sets: int, batch_size: int) -> np.ndarray:
         """``[n_sets, batch_size]`` uniform row indices with replacement (PARL's ``make_index``),
