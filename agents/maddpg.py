@@ -38,11 +38,8 @@ agent's minibatch (N² minibatch passes, computed in one batched call per group)
 target actions are then computed once per round and the N critics' first layers read
 one joint input, computed as a single product (docs/performance.md, items 3 and 5).
 
-MPT-NCE (Section 3.2, ``agents/mptnce.py``) subclasses ``MADDPG`` and overrides exactly
-two of its methods, ``critic_target`` (Eq. 7) and ``actor_objective`` (Eq. 9); what it adds
-besides plugs in without overriding the machinery: ``auxiliary`` networks trained in the
-same pass (its D10 'local' own-state critic, ``agents/own_critic.py``) and ``extra_noise``
-(its D11 'lookahead' uniforms).
+MPT-NCE (Section 3.2) subclasses ``MADDPG``; ``agents/mptnce.py`` says which two methods
+it overrides and what it plugs in (``auxiliary``, ``extra_noise``).
 
 Shapes: K learners of a pass, B minibatch rows, N agents, A action size (the largest,
 with each agent's padding 0, where sizes differ: ``agents/layout.py``), H hidden

@@ -1,7 +1,5 @@
-"""MPT-NCE (Li et al. 2022, Section 3.2): MADDPG (``agents/maddpg.py``) with Eq. 7 and
-Eq. 9, in a file of its own as PARL keeps one algorithm per file. Shapes as in
-``agents/maddpg.py``.
-"""
+"""MPT-NCE in a file of its own, as PARL keeps one algorithm per file; shapes as in
+``agents/maddpg.py``."""
 
 from __future__ import annotations
 
