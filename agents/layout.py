@@ -12,9 +12,8 @@ PARL's ``concat(obs_0 … obs_{N-1}, act_0 … act_{N-1})`` with each agent's ow
 
 Two orders are used:
 
-* **agent order** ``0 .. N-1`` — the order of the environment and of PARL's critic
-  input ``concat(obs_0 … obs_{N-1}, act_0 … act_{N-1})``; every public array
-  (``[envs, N, act_dim]`` actions, per-agent stats) is in agent order;
+* **agent order** ``0 .. N-1`` — the order of the environment, of PARL's critic input
+  above and of every public array (``[envs, N, act_dim]`` actions, per-agent stats);
 * **position order** — agents sorted by group (groups in order of first appearance,
   members ascending). Every stacked tensor (actor groups, the N critics, batches, noise)
   is indexed by position, so each group is a contiguous slice. When agents of one size

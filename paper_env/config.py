@@ -2,10 +2,8 @@
 
 Every open choice of the paper is a field here, with the default of
 REPRODUCIBILITY.md (decision IDs D4, D6, D7, D16-D20 are cited per field).
-Configs are frozen pydantic dataclasses, validated as ``agents.config`` validates the
-learners': the annotations say what each field allows, a bad value raises
-``pydantic.ValidationError`` (a ``ValueError``) naming the field, and unknown fields are
-errors. Build variants with ``dataclasses.replace`` or ``from_dict``.
+Configs are frozen pydantic dataclasses, validated as ``agents.config`` says of its own.
+Build variants with ``dataclasses.replace`` or ``from_dict``.
 """
 
 from __future__ import annotations
