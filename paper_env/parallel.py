@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from .vector import VectorEnv, _is_int
+from .vector import VectorEnv, is_int
 
 
 class SceneParallelEnv(ParallelEnv):
@@ -62,7 +62,7 @@ class SceneParallelEnv(ParallelEnv):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        if not _is_int(value) or value < 1:
+        if not is_int(value) or value < 1:
             raise ValueError(f"max_cycles must be an integer >= 1, got {value!r}")
         self._vec.max_cycles = int(value)
 

@@ -37,7 +37,7 @@ class VectorEnv:
         config: Any = None,
         seed: int | None = None,
     ) -> None:
-        if not _is_int(n_worlds) or n_worlds < 1:
+        if not is_int(n_worlds) or n_worlds < 1:
             raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
         if config is None or isinstance(config, dict):
             config = make_config(scenario, config)
@@ -225,13 +225,13 @@ class VectorEnv:
             if arr.size and not (arr > 0).all():
                 raise ValueError(f"state.{name} must be > 0, got minimum {arr.min()}")
         t = state.t
-        if not _is_int(t) or not 0 <= t <= self.max_cycles:
+        if not is_int(t) or not 0 <= t <= self.max_cycles:
             raise ValueError(
                 f"state.t must be an integer in [0, max_cycles] = [0, {self.max_cycles}], got {t!r}"
             )
 
 
-def _is_int(value: Any) -> bool:
+def is_int(value: Any) -> bool:
     """An integer count: Python or numpy integers, not ``bool``."""
     return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
 
@@ -240,10 +240,10 @@ def _generator(seed: Any) -> np.random.Generator:
     """The env's RNG from ``seed`` (what ``numpy.random.default_rng`` takes, less ``bool`` and
     floats, which it would take as 0/1 or refuse without naming the seed)."""
     ok = seed is None or isinstance(seed, SEED_OBJECTS)
-    if not ok and _is_int(seed):
+    if not ok and is_int(seed):
         ok = seed >= 0
     elif not ok and isinstance(seed, list | tuple | np.ndarray) and len(seed):
-        ok = all(_is_int(s) and s >= 0 for s in seed)
+        ok = all(is_int(s) and s >= 0 for s in seed)
     if not ok:
         raise ValueError(
             "seed must be None, an integer >= 0, a non-empty sequence of them or a numpy "
