@@ -42,7 +42,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import torch
 from pydantic import StrictBool, TypeAdapter
 from pydantic.dataclasses import dataclass
 
@@ -53,11 +52,10 @@ from ..store.lock import run_lock
 from ..store.runfolder import ENV_RUNS, TEAMS, prefix_of, teams_of
 from . import tensorboard_log
 from .any_env import SPEC, ParallelVectorEnv
-from .checkpoint import RunState
 from .config import merge_overrides
 from .evaluate import EVAL_SEED_OFFSET
 from .loop import env_actions
-from .train import LEARN_COLUMNS, finish_run, make_agent, prepare, provenance, run_loop
+from .train import prepare, provenance, run_loop
 
 
 @dataclass(frozen=True, config=CONFIG)
@@ -217,29 +215,18 @@ def train(
         return folder
     env = make_env(cfg)
     with run_lock(folder):
-        return _train(cfg, env, folder, progress, stop_after, Path(results))
+        status = prepare(folder, cfg)
+        if status == "finished":
+            return folder
+        started = time.time()
+        curves = curve_members(env.agent_names)
 
+        def new_prov(device: str) -> dict:
+            return {**provenance(device), **_package(cfg)}
 
-def _train(cfg, env, folder: Path, progress: bool, stop_after, results: Path) -> Path:
-    status = prepare(folder, cfg)
-    if status == "finished":
-        return folder
-    started = time.time()
-    agent = make_agent(cfg, env.obs_dims, env.action_dims)
-    teams = teams_of(env.agent_names)
-    team_rows = [torch.tensor([i for i, t in enumerate(teams) if t == team], dtype=torch.long)
-                 for team in TEAMS]  # fmt: skip
-    if status == "resume":
-        state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
-    else:
-        state = RunState(provenance={**provenance(str(agent.device)), **_package(cfg)})
-    curves = curve_members(env.agent_names)
-    board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
-    final = run_loop(cfg, agent, env, folder, state, board, team_rows, evaluate, progress,
-                     stop_after, started)  # fmt: skip
-    if final is None:  # stop_after
-        return folder
-    finish_run(folder, cfg, agent, env, state, final)
+        run_loop(
+            cfg, env, results, status, curves, evaluate, progress, stop_after, started, new_prov
+        )
     return folder
 
 

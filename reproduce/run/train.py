@@ -79,43 +79,40 @@ def train(
     if prepare(folder, cfg, create=False) == "finished":  # also refuses another config
         return folder
     with run_lock(folder):  # RunBusy if another process is training this run
-        return _train(cfg, folder, progress, stop_after, Path(results))
-
-
-def _train(
-    cfg: ExperimentConfig, folder: Path, progress: bool, stop_after: int | None, results: Path
-) -> Path:
-    status = prepare(folder, cfg)
-    if status == "finished":  # finished by another process while this one waited
-        return folder
-    started = time.time()
-    env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
-    env.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
-    agent = make_agent(cfg, env.obs_dims, env.action_dims)
-    team_rows = _team_rows(teams_of(env.agent_names))
-    if status == "resume":
-        state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
-    else:
-        state = RunState(provenance=provenance(str(agent.device)))  # the code starting it
-    red = getattr(cfg.scene_config(), "eq11_targets", "all") == "red"  # D28
-    curves = tensorboard_log.d21_members(env.agent_names, teams_of(env.agent_names), red)
-    board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
-    final = run_loop(cfg, agent, env, folder, state, board, team_rows, _evaluate, progress,
-                     stop_after, started)  # fmt: skip
-    if final is None:
-        return folder
-    finish_run(folder, cfg, agent, env, state, final)
+        status = prepare(folder, cfg)
+        if status == "finished":  # finished by another process while this one waited
+            return folder
+        started = time.time()
+        env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
+        env.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
+        red = getattr(cfg.scene_config(), "eq11_targets", "all") == "red"  # D28
+        curves = tensorboard_log.d21_members(env.agent_names, teams_of(env.agent_names), red)
+        run_loop(cfg, env, results, status, curves, _evaluate, progress, stop_after, started)
     return folder
 
 
 def run_loop(
-    cfg, agent, env, folder, state, board, team_rows, evaluate_fn, progress, stop_after, started
-) -> dict | None:
-    """Table 2's loop from ``state`` on, one episode of every world at a time (the paper
-    scenes' runs and ``--env`` runs alike): returns, learn rows, the mid-training policy,
-    periodic evaluations, checkpoints, TensorBoard; then the final evaluation, returned
-    with ``state.wall_s`` set. ``None`` when ``stop_after`` interrupted it (checkpointed)."""
-    worlds = getattr(cfg, "n_worlds", 1)
+    cfg, env, results, status, curves, evaluate_fn, progress, stop_after, started, new_prov=None
+) -> None:
+    """Table 2's loop, one episode of every world at a time (the paper scenes' runs and
+    ``--env`` runs alike), from the first episode or (``status`` ``resume``) the last
+    checkpoint: returns, learn rows, the mid-training policy, periodic evaluations,
+    checkpoints, TensorBoard (``curves``: ``open_board``'s); then the final evaluation and
+    the run's files (``finish_run``), unless ``stop_after`` interrupted it (checkpointed).
+    ``new_prov(device)``: what a new run's manifest records of the code starting it
+    (``provenance`` where None)."""
+    folder = run_folder(results, cfg)
+    agent = make_agent(cfg, env.obs_dims, env.action_dims)
+    teams = teams_of(env.agent_names)
+    team_rows = [
+        torch.tensor([i for i, t in enumerate(teams) if t == team], dtype=torch.long)
+        for team in TEAMS
+    ]
+    if status == "resume":
+        state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
+    else:
+        state = RunState(provenance=(new_prov or provenance)(str(agent.device)))
+    board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
     bar = _bar(cfg, state.episode, progress)
     lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
     wall_before, done_this_call = state.wall_s, 0
@@ -130,10 +127,10 @@ def run_loop(
             state.learn.append(_learn_row(episode, stats, team_rows))
 
         state.returns.extend(run_episode(agent, env, log))
-        state.episode += worlds
-        done_this_call += worlds
+        state.episode += cfg.n_worlds
+        done_this_call += cfg.n_worlds
         if bar is not None:
-            bar.update(worlds)
+            bar.update(cfg.n_worlds)
         lines.update(state.episode)
         board.update(state, wall)
         before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
@@ -150,14 +147,14 @@ def run_loop(
             if bar is not None:
                 bar.close()
             board.close()
-            return None
+            return
     if bar is not None:
         bar.close()
     final = evaluate_fn(agent, cfg, cfg.final_scenes)
     state.wall_s = wall()
     board.evaluation(cfg.episodes, final, final=True)
     board.close()
-    return final
+    finish_run(folder, cfg, agent, env, state, final)
 
 
 # ----------------------------------------------------------------------------------
@@ -201,10 +198,6 @@ def _bar(cfg: ExperimentConfig, start: int, progress: bool):
     return tqdm(total=cfg.episodes, initial=start, desc=label, unit="ep", leave=False, disable=None)
 
 
-def _team_rows(teams: list[str]) -> list:
-    return [torch.tensor([i for i, t in enumerate(teams) if t == team]) for team in TEAMS]
-
-
 def _learn_row(episode: int, stats, team_rows: list) -> list[float]:
     """The all-agent means (the original six columns), then each statistic per team, so an
     over-estimate can be attributed to the detectors or the interference agents."""
@@ -217,13 +210,11 @@ def _learn_row(episode: int, stats, team_rows: list) -> list[float]:
     return row
 
 
-def _policy(agent: MultiAgent):
-    return lambda obs: agent.act(obs, explore=False)
-
-
 def _evaluate(agent: MultiAgent, cfg: ExperimentConfig, scenes: int) -> dict:
     # acting noise must not be consumed by evaluation, or resuming would diverge
-    return evaluate(_policy(agent), cfg.scene_config(), scenes, seed=cfg.seed)
+    return evaluate(
+        lambda obs: agent.act(obs, explore=False), cfg.scene_config(), scenes, seed=cfg.seed
+    )
 
 
 def _save_policy(agent: MultiAgent, path: Path) -> None:
