@@ -28,9 +28,12 @@ where action sizes differ, ``reproduce/run/loop.py``)."""
 EVAL_SEED_OFFSET = 10_000_019  # evaluation scenes never coincide with training episodes
 
 
-def rollout(policy: Policy, scene_config, scenes: int, seed: int) -> dict[str, np.ndarray]:
-    """``scenes`` episodes at once; returns per-scene arrays (returns ``[S, A]``, final infos,
-    detections per episode)."""
+def evaluate(
+    policy: Policy, scene_config, scenes: int, seed: int, paper_scenes: int = PAPER_SCENES
+):
+    """Metrics of ``scenes`` fresh scenes (and of their first ``paper_scenes``, the paper's
+    sample size). Counts are integers so Clopper-Pearson intervals can be computed later."""
+    seed = seed + EVAL_SEED_OFFSET
     env = VectorEnv(scene_config.scenario, n_worlds=scenes, config=scene_config, seed=seed)
     obs = env.reset()
     returns = np.zeros((scenes, env.n_agents))
@@ -43,44 +46,25 @@ def rollout(policy: Policy, scene_config, scenes: int, seed: int) -> dict[str, n
             break
     det = np.array([t == "detection" for t in teams_of(env.agent_names)])
     pos = env.state.pos[:, : env.n_agents]
-    tgt_dist = np.linalg.norm(pos[:, det][:, :, None] - pos[:, ~det][:, None], axis=-1)
-    mutable = np.array([n.startswith("mutable") for n in env.agent_names])
-    return {
-        "returns": returns,
-        "hits": hits,
-        "info": info,
-        "detector": det,
-        "mutable": mutable,
-        "final_dist": tgt_dist,
-    }
-
-
-def evaluate(
-    policy: Policy, scene_config, scenes: int, seed: int, paper_scenes: int = PAPER_SCENES
-):
-    """Metrics of ``scenes`` fresh scenes (and of their first ``paper_scenes``, the paper's
-    sample size). Counts are integers so Clopper-Pearson intervals can be computed later."""
-    seed = seed + EVAL_SEED_OFFSET
-    r = rollout(policy, scene_config, scenes, seed)
-    det = r["detector"]
+    final_dist = np.linalg.norm(pos[:, det][:, :, None] - pos[:, ~det][:, None], axis=-1)
     out = {
         "scenes": scenes,
         "seed": seed,
         "mean_return": {
-            "overall": float(r["returns"].sum(1).mean()),
-            "detection": float(r["returns"][:, det].sum(1).mean()),
-            "interference": float(r["returns"][:, ~det].sum(1).mean()),
+            "overall": float(returns.sum(1).mean()),
+            "detection": float(returns[:, det].sum(1).mean()),
+            "interference": float(returns[:, ~det].sum(1).mean()),
         },
-        "detections_per_episode": float(r["hits"][:, det].sum(1).mean()),
-        "final_mean_detector_target_distance": float(r["final_dist"].mean()),
+        "detections_per_episode": float(hits[:, det].sum(1).mean()),
+        "final_mean_detector_target_distance": float(final_dist.mean()),
     }
-    if "in_red_box" in r["info"]:
-        inside = r["info"]["in_red_box"]  # [S, detectors] at the last step
+    if "in_red_box" in info:
+        inside = info["in_red_box"]  # [S, detectors] at the last step
         pick = np.random.default_rng(seed).integers(inside.shape[1], size=scenes)
         success = {
             "random_detector_in_box": inside[np.arange(scenes), pick],
             "all_in_box": inside.all(1),
-            "any_detection": r["hits"][:, det].sum(1) > 0,
+            "any_detection": hits[:, det].sum(1) > 0,
         }
         n = min(paper_scenes, scenes)
         out["prediction"] = {
@@ -91,10 +75,10 @@ def evaluate(
                 "successes": {k: int(v[:n].sum()) for k, v in success.items()},
             },
         }
-    if r["mutable"].any():
-        m = r["mutable"]
+    mutable = np.array([n.startswith("mutable") for n in env.agent_names])
+    if mutable.any():
         out["tracking"] = {
-            "mutated_fraction": float(r["info"]["mutated"][:, m].mean()),
-            "detections_of_mutable_per_episode": float(r["hits"][:, m].sum(1).mean()),
+            "mutated_fraction": float(info["mutated"][:, mutable].mean()),
+            "detections_of_mutable_per_episode": float(hits[:, mutable].sum(1).mean()),
         }
     return out
