@@ -47,25 +47,24 @@ KERNEL_ENV = ("ATEN_CPU_CAPABILITY", "MKL_CBWR", "MKL_ENABLE_INSTRUCTIONS",
 ISA_FLAGS = ("avx2", "fma", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile")
 
 
+def _cpuinfo(key: str) -> str:
+    """The value of ``/proc/cpuinfo``'s first ``key`` line (Linux); "" where there is none."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(key):
+                return line.split(":", 1)[1]
+    except OSError:
+        pass
+    return ""
+
+
 def cpu_isa() -> list[str]:
     """The vector instruction sets this CPU reports (Linux), of those MKL and torch pick
     kernels by."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("flags"):
-                flags = set(line.split(":", 1)[1].split())
-                return [f for f in ISA_FLAGS if f in flags]
-    except OSError:
-        pass
-    return []
+    flags = set(_cpuinfo("flags").split())
+    return [f for f in ISA_FLAGS if f in flags]
 
 
 def cpu_model() -> str:
     """The CPU's model name (Linux), where ``platform.processor()`` says nothing."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return ""
+    return _cpuinfo("model name").strip()

@@ -64,7 +64,8 @@ def rewrite(results: Path, root: Path) -> list[Path]:
         text = path.read_text()
         data = json.loads(text)
         cmd = data.get("command")
-        if not isinstance(cmd, str) or not any(os.path.isabs(a) for a in _args(cmd)):
+        args = [a.split("=", 1)[-1] for a in cmd.split(" ")] if isinstance(cmd, str) else []
+        if not any(os.path.isabs(a) for a in args):
             continue
         data["command"] = relative_command(cmd.split(" "), root)
         indent = 2 if text.startswith("{\n  ") else None
@@ -72,10 +73,6 @@ def rewrite(results: Path, root: Path) -> list[Path]:
         path.write_text(new + ("\n" if text.endswith("\n") else ""))
         changed.append(path)
     return changed
-
-
-def _args(cmd: str) -> list[str]:
-    return [a.split("=", 1)[-1] for a in cmd.split(" ")]
 
 
 def main(argv: list[str] | None = None) -> int:

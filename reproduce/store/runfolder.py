@@ -104,15 +104,8 @@ def load_run(folder: Path) -> RunLog:
     if missing:
         raise ValueError(f"corrupted run file {cfg_path}: missing field(s) {missing}")
     path = folder / "returns.npz"
-    try:
-        with np.load(path) as z:
-            returns, names, teams = (
-                z["returns"],
-                [str(n) for n in z["agent_names"]],
-                [str(t) for t in z["teams"]],
-            )
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise ValueError(f"corrupted run file {path}: {err}") from err
+    returns, names, teams = _arrays(path, "returns", "agent_names", "teams")
+    names, teams = [str(n) for n in names], [str(t) for t in teams]
     if returns.ndim != 2 or returns.shape[1] != len(names) or not np.isfinite(returns).all():
         raise ValueError(
             f"corrupted run file {path}: returns must be finite [episodes, {len(names)}], "
@@ -232,11 +225,16 @@ def load_learn(folder: Path) -> dict[str, np.ndarray]:
     """``learn.npz`` as column -> ``[rounds]`` float64. Runs trained before the per-team
     columns (``q_mean_detection`` ...) existed have only the all-agent ones."""
     path = Path(folder) / "learn.npz"
-    try:
-        with np.load(path) as z:
-            columns, rows = [str(c) for c in z["columns"]], z["rows"]
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as err:
-        raise ValueError(f"corrupted run file {path}: {err}") from err
+    columns, rows = _arrays(path, "columns", "rows")
+    columns = [str(c) for c in columns]
     if rows.ndim != 2 or rows.shape[1] != len(columns):
         raise ValueError(f"corrupted run file {path}: rows {rows.shape} for {len(columns)} columns")
     return {c: rows[:, i] for i, c in enumerate(columns)}
+
+
+def _arrays(path: Path, *keys: str) -> list[np.ndarray]:
+    try:
+        with np.load(path) as z:
+            return [z[k] for k in keys]
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as err:
+        raise ValueError(f"corrupted run file {path}: {err}") from err
