@@ -10,10 +10,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..store.runfolder import read_manifest
+from ..store.lock import RunBusy
+from ..store.runfolder import folder_state, read_manifest, run_folder
 from . import cost
 from .process import check_device
-from .worker import call, pool_worker_init, stop_pool, train_one
+from .worker import call, pool_worker_init, stop_pool
 
 
 def run_all(
@@ -28,7 +29,6 @@ def run_all(
     one Ray task per run (``launcher="ray"``, ``reproduce/run/launch_ray.py``). A plan item is
     a config (trained under ``results``) or a ``(config, results_root)`` pair. A run that
     another driver is training (its folder's lock is held) is skipped, not failed."""
-    from ..store.runfolder import run_folder
     from .train import prepare
 
     items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
@@ -45,7 +45,7 @@ def run_all(
         return 0
     if launcher == "local":  # under Ray the cluster's size decides, not this machine's
         print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
-    progress = Progress(label, len(todo), slots=jobs)
+    progress = Progress(label, len(todo))
     if launcher == "ray":
         from .launch_ray import run_ray
 
@@ -53,11 +53,11 @@ def run_all(
     elif jobs == 1:
         progress.started()
         for cfg, root in todo:
-            progress.finished(cfg, root, call(train_one, cfg, root, True))
+            progress.finished(cfg, root, call(cfg, root, True))
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
                                  initializer=pool_worker_init) as pool:  # fmt: skip
-            futures = {pool.submit(call, train_one, c, r, False): (c, r) for c, r in todo}
+            futures = {pool.submit(call, c, r, False): (c, r) for c, r in todo}
             progress.started(min(jobs, len(todo)))
             try:
                 for fut in as_completed(futures):
@@ -73,7 +73,7 @@ class Progress:
     """The protocol's progress (runs finished, running, queued; ETA): a bar in a terminal,
     plain lines otherwise (Docker logs, ``make run > log``)."""
 
-    def __init__(self, label: str, total: int, slots: int) -> None:
+    def __init__(self, label: str, total: int) -> None:
         from tqdm import tqdm
 
         self.label, self.total = label, total
@@ -85,9 +85,6 @@ class Progress:
         self.running += n
 
     def finished(self, cfg, root, error: Exception | None) -> None:
-        from ..store.lock import RunBusy
-        from ..store.runfolder import run_folder
-
         folder = run_folder(root, cfg)
         self.done += 1
         self.running = max(0, self.running - 1)
@@ -121,8 +118,6 @@ BUSY_EXIT = 3
 
 
 def status(plan: list, results: Path) -> int:
-    from ..store.runfolder import folder_state, run_folder
-
     done, partial, missing, walls, conflicts = [], [], [], [], []
     for item in plan:
         cfg, root = item if isinstance(item, tuple) else (item, Path(results))

@@ -20,9 +20,9 @@ reported, not retried)."""
 
 
 def _train_task(cfg, root: str) -> Exception | None:
-    from .worker import call, train_one
+    from .worker import call
 
-    return call(train_one, cfg, Path(root), False)
+    return call(cfg, Path(root), False)
 
 
 def _init(address: str | None) -> None:
@@ -32,16 +32,16 @@ def _init(address: str | None) -> None:
     import paper_env
     import reproduce
 
-    from .train import provenance
+    from ..store.identity import code_identity
 
-    prov = provenance()
+    commit, dirty = code_identity()
     runtime_env = {
         "py_modules": [paper_env, agents, reproduce],
         # the workers have no checkout: they record the driver's code in their manifests
         "env_vars": {
             "OMP_NUM_THREADS": "1",
-            "REPRODUCE_COMMIT": prov["commit"],
-            "REPRODUCE_DIRTY": "true" if prov["dirty"] else "false",
+            "REPRODUCE_COMMIT": commit,
+            "REPRODUCE_DIRTY": "true" if dirty else "false",
         },
     }
     if ray.is_initialized():  # a caller (or a test) started or joined a cluster already

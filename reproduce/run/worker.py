@@ -20,13 +20,13 @@ def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Pa
     return train(cfg, results, progress=progress)
 
 
-def call(fn, cfg, root, flag):
-    """``fn(cfg, root, flag)``, its failure returned rather than raised: one failed run
-    must not take the others down."""
+def call(cfg, root, progress: bool):
+    """``train_one(cfg, root, progress)``, its failure returned rather than raised: one
+    failed run must not take the others down."""
     from ..store.lock import RunBusy
 
     try:
-        fn(cfg, root, flag)
+        train_one(cfg, root, progress)
         return None
     except RunBusy as err:
         return err
