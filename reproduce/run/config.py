@@ -11,7 +11,7 @@ import dataclasses
 import hashlib
 import json
 from dataclasses import field
-from typing import Any, Literal
+from typing import Any, Literal, Self
 
 from pydantic import StrictBool, TypeAdapter, ValidationError
 from pydantic.dataclasses import dataclass
@@ -24,8 +24,21 @@ from ..protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WIN
 __all__ = ["EXPERIMENTS", "METHODS", "ExperimentConfig", "quick"]
 
 
+class Overridable:
+    """What the run configs (``ExperimentConfig``, ``env_run.EnvRunConfig``) do alike: load from
+    a dict, copy with overrides."""
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Self:
+        return TypeAdapter(cls).validate_python(data)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> Self:
+        """A copy with nested overrides merged in (``{"maddpg": {"batch_size": 64}}``)."""
+        return self.from_dict(merge_overrides(dataclasses.asdict(self), overrides))
+
+
 @dataclass(frozen=True, config=CONFIG)
-class ExperimentConfig:
+class ExperimentConfig(Overridable):
     """Everything that determines one training run."""
 
     experiment: Literal[SCENES] = "prediction"
@@ -87,15 +100,6 @@ class ExperimentConfig:
         d["env"] = {k: v for k, v in d["env"].items() if k not in added or added[k] != v}
         blob = json.dumps(d, sort_keys=True, default=list).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
-        return TypeAdapter(cls).validate_python(data)
-
-    def with_overrides(self, overrides: dict[str, Any]) -> ExperimentConfig:
-        """A copy with nested overrides merged in (``{"maddpg": {"batch_size": 64}}``)."""
-        base = dataclasses.asdict(self)
-        return ExperimentConfig.from_dict(merge_overrides(base, overrides))
 
 
 def explain(err: BaseException) -> str:

@@ -10,24 +10,12 @@ budget, windows, evaluations and checkpoints). The env is wrapped by ``any_env.p
 (which spaces it takes and how).
 
 A run lives in ``<results>/env_runs/<MODULE>.<FACTORY>[@<env kwargs>]/<method>/seed<k>/``
-(``env_label``: ``@N=4,continuous_actions=true`` where ``--set env.KEY=VALUE`` gave any,
-so runs under other keyword arguments never share a folder) with the files of a paper
-run (``store/runfolder.py``): config and hash, manifest (plus ``env_package``: the env module's
-distribution and version), ``returns.npz``, ``learn.npz``, ``eval.json``, the actors at
-mid-training and at the end, the final learner; it checkpoints, resumes bit for bit, is
-skipped when finished and refused under another config, as ``train.py``'s runs.
-``reproduce all --env`` trains a plan of them (``plan``: methods x seeds) through the
-paper protocol's launcher, ``reproduce status --env`` reports it, ``reproduce config
---describe --env`` lists the fields of ``EnvRunConfig`` and the factory's arguments.
-
-Teams. ``returns.npz``'s ``teams`` follow ``store.runfolder.teams_of`` (agents named ``adversary*``
-/ ``leadadversary*`` / ``detector*`` are ``detection``, all others ``interference``), so
-``reproduce.analysis`` reads these runs as it reads the paper's; the curves of an env's own
-teams are one per agent-name prefix (the name without a trailing ``_<k>``: ``agent_0`` ->
-``agent``, ``speaker_0`` -> ``speaker``), computed from ``agent_names`` (``prefix_of``).
-Evaluation (every ``eval_every`` episodes and at the end) runs the greedy policy on
-episodes seeded from ``seed + 10,000,019`` and records the mean returns: overall, per
-``teams_of`` team, per prefix.
+(``env_label``) with the files of a paper run (``store/runfolder.py``; the manifest adds
+``env_package``), and is checkpointed, resumed, skipped and refused as ``train.py``'s runs.
+Its ``teams`` follow ``store.runfolder.teams_of``, so ``reproduce.analysis`` reads these runs
+as the paper's; the env's own teams are its agent-name prefixes (``prefix_of``), one curve
+(``curve_members``) and one evaluation mean (``evaluate``) each. REPRODUCIBILITY.md
+("Any PettingZoo env") has the rest.
 """
 
 from __future__ import annotations
@@ -42,7 +30,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import StrictBool, TypeAdapter
+from pydantic import StrictBool
 from pydantic.dataclasses import dataclass
 
 from agents.config import CONFIG, Count, MADDPGConfig, MPTNCEConfig, PositiveCount
@@ -51,15 +39,15 @@ from ..protocol import EPISODES, FINAL_SCENES, METHODS, WINDOW
 from ..store.lock import run_lock
 from ..store.runfolder import ENV_RUNS, TEAMS, prefix_of, teams_of
 from . import tensorboard_log
-from .any_env import SPEC, ParallelVectorEnv
-from .config import merge_overrides
+from .any_env import SPEC, ParallelVectorEnv, load_factory
+from .config import Overridable, quick
 from .evaluate import EVAL_SEED_OFFSET
 from .loop import env_actions
 from .train import prepare, provenance, run_loop
 
 
 @dataclass(frozen=True, config=CONFIG)
-class EnvRunConfig:
+class EnvRunConfig(Overridable):
     """Everything that determines one run on a PettingZoo env."""
 
     experiment: str
@@ -106,23 +94,13 @@ class EnvRunConfig:
         blob = json.dumps(self.to_dict(), sort_keys=True, default=list).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> EnvRunConfig:
-        return TypeAdapter(cls).validate_python(data)
-
-    def with_overrides(self, overrides: dict[str, Any]) -> EnvRunConfig:
-        return EnvRunConfig.from_dict(merge_overrides(dataclasses.asdict(self), overrides))
-
     def run_folder(self, results: Path) -> Path:
-        """``run_folder(results, self)``, for ``train.run_folder``, which reaches an --env
-        run's folder through its config (``train`` is imported by this module)."""
+        """For ``store.runfolder.run_folder``, which imports nothing of ``reproduce.run``."""
         return run_folder(results, self)
 
 
 def resolve(spec: str, method: str, seed: int, is_quick: bool, overrides: dict) -> EnvRunConfig:
     """The run's config, shrunk as ``reproduce.run.config.quick`` shrinks the paper's runs."""
-    from .config import quick
-
     cfg = EnvRunConfig(experiment=spec, method=method, seed=seed)
     if is_quick:
         cfg = quick(cfg)
@@ -137,8 +115,6 @@ def plan(
     imported first (``ValueError`` naming what is wrong); with ``build``, the env is built
     once under the plan's keyword arguments and its spaces checked, so that a bad ``--set
     env.KEY=VALUE`` is refused before any run, not once per run."""
-    from .any_env import load_factory
-
     load_factory(spec)
     runs = [resolve(spec, m, s, is_quick, overrides) for s in seeds for m in methods]
     if build:
