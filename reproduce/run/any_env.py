@@ -30,6 +30,7 @@ import sys
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 SPEC = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 
@@ -61,8 +62,6 @@ def _describe(space) -> str:
 
 def action_kind(space) -> tuple[str, int]:
     """(``box`` or ``discrete``, action size) of a supported action space; else ValueError."""
-    from gymnasium import spaces
-
     if isinstance(space, spaces.Discrete):
         return "discrete", int(space.n)
     if (
@@ -80,8 +79,6 @@ def action_kind(space) -> tuple[str, int]:
 
 
 def obs_size(space) -> int:
-    from gymnasium import spaces
-
     if isinstance(space, spaces.Box):
         return int(np.prod(space.shape))
     raise ValueError(f"observation space {_describe(space)} is not supported: only Box (flattened)")

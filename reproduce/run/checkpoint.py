@@ -4,11 +4,14 @@ the run folder that needs torch."""
 
 from __future__ import annotations
 
+import io
 import json
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from ..store.atomic import atomic_write_bytes
 from ..store.lock import require_folder
@@ -20,10 +23,6 @@ def load_checkpoint(path: Path, device="cpu") -> dict:
     code, so a results folder shared by a cluster or downloaded cannot run code on the
     machine that resumes from it. A file that needs more (one written before checkpoints
     held only data, or by someone else) is refused with its path and the reason."""
-    import pickle
-
-    import torch
-
     try:
         ck = torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as err:
@@ -48,6 +47,13 @@ def load_checkpoint(path: Path, device="cpu") -> dict:
     return ck
 
 
+def save_torch(path: Path, obj) -> None:
+    """``torch.save`` through the atomic writer."""
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
 @dataclass
 class RunState:
     """Everything of an unfinished run besides the learner and the env's RNG: what
@@ -69,14 +75,9 @@ class RunState:
 
     def checkpoint(self, folder: Path, agent, env) -> None:
         """``resume.pt``: this state, the learner (with its replay) and the env's RNG."""
-        import io
-
-        import torch
-
         require_folder(folder)
-
-        buf = io.BytesIO()
-        torch.save(
+        save_torch(
+            Path(folder) / "resume.pt",
             {
                 "provenance": json.loads(json.dumps(self.provenance)),  # plain str, not
                 # torch's TorchVersion (a str subclass weights_only=True would refuse)
@@ -90,17 +91,13 @@ class RunState:
                 "wall_s": self.wall_s,
                 "resumes": self.resumes,
             },
-            buf,
         )
-        atomic_write_bytes(Path(folder) / "resume.pt", buf.getvalue())
 
     @classmethod
     def resume(cls, folder: Path, agent, env, n_columns: int) -> RunState:
         """Load ``resume.pt`` into ``agent`` and ``env`` and return the state, one sitting
         later. Learn rows of a checkpoint from before the per-team columns are padded to
         ``n_columns`` with NaN (those rounds have no per-team values)."""
-        import torch
-
         ck = load_checkpoint(Path(folder) / "resume.pt", agent.device)
         agent.load_state_dict(ck["agent"])
         env.rng.bit_generator.state = ck["env_rng"]

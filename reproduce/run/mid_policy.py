@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..store.runfolder import is_finished, read_config
+from ..store.runfolder import is_finished, read_config, run_folder
 from .checkpoint import load_checkpoint
 from .config import ExperimentConfig
 
@@ -32,7 +32,6 @@ def _config(folder: Path) -> ExperimentConfig:
 def regenerate(folder: Path) -> str:
     """Retrain ``folder``'s run to its half-way episode in a scratch folder, check the
     returns, and install the half-way ``policy_mid.pt``; returns a one-line report."""
-    from ..store.runfolder import run_folder
     from .process import init_worker
     from .train import half_way, train
 

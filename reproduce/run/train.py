@@ -9,7 +9,6 @@ overwritten) when asked with a different one.
 
 from __future__ import annotations
 
-import io
 import os
 import platform
 import sys
@@ -18,12 +17,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+import pettingzoo
 import torch
+from tqdm import tqdm
 
 from agents import MultiAgent
 from paper_env import VectorEnv
 
-from ..store.atomic import atomic_save_npz, atomic_write_bytes, atomic_write_json
+from ..store.atomic import atomic_save_npz, atomic_write_json
 from ..store.identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, cpu_model
 from ..store.lock import require_folder, run_lock
 from ..store.manifest_paths import relative_command
@@ -36,7 +37,7 @@ from ..store.runfolder import (
     teams_of,
 )
 from . import tensorboard_log
-from .checkpoint import RunState
+from .checkpoint import RunState, save_torch
 from .config import ExperimentConfig
 from .evaluate import evaluate
 from .loop import run_episode
@@ -191,8 +192,6 @@ class _Lines:
 def _bar(cfg: ExperimentConfig, start: int, progress: bool):
     if not progress:
         return None
-    from tqdm import tqdm
-
     label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
     # disable=None: no bar when the output is not a terminal (CI logs, --jobs workers)
     return tqdm(total=cfg.episodes, initial=start, desc=label, unit="ep", leave=False, disable=None)
@@ -221,9 +220,7 @@ def _save_policy(agent: MultiAgent, path: Path) -> None:
     """The actors only (small): enough to render and evaluate a policy."""
     require_folder(Path(path).parent)
     weights = {k: v.cpu() for k, v in agent.algorithm.model.state_dict().items() if "actor" in k}
-    buf = io.BytesIO()
-    torch.save(weights, buf)
-    atomic_write_bytes(path, buf.getvalue())
+    save_torch(path, weights)
 
 
 def load_policy(
@@ -260,9 +257,7 @@ def finish_run(folder, cfg, agent, env, state: RunState, final: dict) -> None:
     _save_policy(agent, folder / "policy_final.pt")
     full = agent.state_dict()
     full.pop("replay")  # the final learner without its memory: a few MB, not committed
-    buf = io.BytesIO()
-    torch.save(full, buf)
-    atomic_write_bytes(folder / "checkpoint_final.pt", buf.getvalue())
+    save_torch(folder / "checkpoint_final.pt", full)
     atomic_write_json(
         folder / "manifest.json",
         manifest(cfg, state.wall_s, agent, state.provenance, state.resumes),
@@ -308,8 +303,6 @@ def manifest(
 
 def provenance(device: str = "cpu") -> dict:
     """The code (``code_identity``), versions and hardware of this process."""
-    import pettingzoo
-
     commit, dirty = code_identity()
     return {
         "utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..store.lock import RunBusy
 from .config import ExperimentConfig
 from .process import check_device, init_worker
 
@@ -23,8 +24,6 @@ def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Pa
 def call(cfg, root, progress: bool):
     """``train_one(cfg, root, progress)``, its failure returned rather than raised: one
     failed run must not take the others down."""
-    from ..store.lock import RunBusy
-
     try:
         train_one(cfg, root, progress)
         return None

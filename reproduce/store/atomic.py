@@ -4,6 +4,7 @@ names a damaged file."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
@@ -35,8 +36,6 @@ def atomic_write_json(path: Path, obj: Any) -> None:
 
 
 def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
-    import io
-
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
