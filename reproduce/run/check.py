@@ -1,8 +1,6 @@
 """``reproduce check``: every run folder under a results folder read once, and every
 problem listed in one pass (not the first one only, as loading the runs for a table
-would): unreadable or truncated files, returns whose shape disagrees with the run's
-config and manifest, non-finite returns, a config whose hash is not its content's, a
-manifest whose hash is not its config's, a finished run whose files are missing."""
+would)."""
 
 from __future__ import annotations
 
@@ -21,8 +19,7 @@ OK, PROBLEMS = 0, 1
 
 def run_folders(results: Path) -> list[Path]:
     """Every folder under ``results`` that holds a run file, sorted."""
-    found = {p.parent for name in FILES for p in Path(results).rglob(name)}
-    return sorted(found)
+    return sorted({p.parent for name in FILES for p in Path(results).rglob(name)})
 
 
 def _json(path: Path, problems: list[str]) -> dict | None:

@@ -1,7 +1,5 @@
-"""Running a plan of runs: the local process pool, failures reported per run, the progress
-line, and a plan's status (``reproduce/run/launch_ray.py`` is the Ray launcher;
-``reproduce/run/worker.py`` what either's worker does with one run, ``process.py`` its
-set-up)."""
+"""Running a plan of runs: the local process pool, the progress line and a plan's status
+(``launch_ray.py`` is the Ray launcher, ``worker.py`` what either's worker does)."""
 
 from __future__ import annotations
 

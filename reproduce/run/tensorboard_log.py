@@ -1,22 +1,14 @@
-"""Live TensorBoard scalars of a training run: what the tables read, while it trains.
+"""Live TensorBoard scalars of a training run, what the tables read, while it trains
+(REPRODUCIBILITY.md, "Live curves (TensorBoard)").
 
-Each run writes to ``<results>/tb/<its folder under results>`` (git-ignored), so
-``tensorboard --logdir results/tb`` shows every run of a results folder. At the end of
-every D21 window (``cfg.window`` episodes) it writes, at step = episodes so far:
-
-- ``curves/overall``, ``curves/detection``, ``curves/interference``: the window means of
-  the team returns, computed as ``reproduce.analysis.metrics`` computes the tables' curves
-  (``team_curves`` then ``window_means``, from the returns rounded to float32 as
-  ``returns.npz`` stores them; Interference sums only the red agents under D28 ``red``);
-  for a run of any PettingZoo env (``env_run.py``) also ``curves/<prefix>`` per agent-name
-  prefix;
-- ``learn/<column>``: the window's mean of each ``learn.npz`` column (all agents, then per
-  team: ``learn/q_mean_detection`` ...); NaN columns (MADDPG's own critic) are left out;
-- ``time/wall_s`` (the run's wall time, earlier sittings included) and
-  ``time/episodes_per_s`` (over the window);
-
-and after each evaluation ``eval/<metric>`` (periodic, at its episode) or
-``eval_final/<metric>`` (the final one), every number of ``eval.json``'s entry.
+Each run writes to ``<results>/tb/<its folder under results>`` (git-ignored). At the end of
+every D21 window (``cfg.window`` episodes; step = episodes so far): ``curves/<name>``, the
+window means of the team returns as ``reproduce.analysis.metrics`` computes the tables'
+curves (from the returns rounded to float32 as ``returns.npz`` stores them; the names are
+``open_board``'s ``curves``), ``learn/<column>`` (window means of ``learn.npz``'s columns;
+all-NaN ones, MADDPG's own critic, left out), ``time/wall_s`` (earlier sittings included)
+and ``time/episodes_per_s``; after each evaluation ``eval/<metric>`` (periodic) or
+``eval_final/<metric>``, every number of ``eval.json``'s entry.
 
 It reads what the loop already keeps (``RunState``) and writes nothing the run reads, so
 a run's numerics are the same with it on or off (tested byte for byte). On by default;

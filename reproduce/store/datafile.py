@@ -34,9 +34,8 @@ def dumps(obj) -> bytes:
             if not isinstance(value, bool | int | float | str):
                 raise TypeError(f"{where}: a numpy {x.dtype} scalar is not data here")
             return {"__scalar__": x.dtype.str, "value": value}
-        if x is None or isinstance(x, bool | str):
-            return x
-        if isinstance(x, int | float):  # JSON keeps both exactly (NaN and inf included)
+        # plain values as themselves: JSON keeps numbers exactly (NaN and inf included)
+        if x is None or isinstance(x, bool | int | float | str):
             return x
         if isinstance(x, tuple):
             return {"__tuple__": [enc(v, f"{where}[{i}]") for i, v in enumerate(x)]}

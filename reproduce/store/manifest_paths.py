@@ -46,12 +46,11 @@ def relative_command(argv: Sequence[str], root: Path) -> str:
     for i, arg in enumerate(argv):
         if i == 0 and arg.replace(os.sep, "/").endswith(ENTRY):
             out += ["python", "-m", "reproduce"]
-            continue
-        if "=" in arg and arg.startswith("--"):
+        elif "=" in arg and arg.startswith("--"):
             key, value = arg.split("=", 1)
             out.append(f"{key}={relative_path(value, root)}")
-            continue
-        out.append(relative_path(arg, root))
+        else:
+            out.append(relative_path(arg, root))
     return " ".join(out)
 
 

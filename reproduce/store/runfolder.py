@@ -214,11 +214,8 @@ def finished_by_hash(
 
 def finished_runs(root: Path) -> list[RunLog]:
     """Every finished run under ``root`` (``runs/<experiment>/<method>/seed<k>``), sorted."""
-    out = []
-    for m in sorted(Path(root).glob("*/*/seed*/manifest.json")):
-        if is_finished(m.parent):
-            out.append(load_run(m.parent))
-    return out
+    manifests = sorted(Path(root).glob("*/*/seed*/manifest.json"))
+    return [load_run(m.parent) for m in manifests if is_finished(m.parent)]
 
 
 def load_learn(folder: Path) -> dict[str, np.ndarray]:
