@@ -5,16 +5,10 @@
 must return a ``ParallelEnv``. MODULE is imported with the current folder on the path (as
 ``python -m`` does), so an env of one's own in the working folder works too.
 
-What the learner can drive (``agents/`` acts with a Gumbel-softmax sample of each agent's
-logits, as PARL's MADDPG):
-
-- action spaces: ``Box(0, 1, (n,))`` takes the sample itself (as the paper's scenes and
-  MPE's continuous actions); ``Discrete(n)`` takes its argmax (PARL's MPE example). Any
-  other space is refused, naming the agent and the space;
-- observation spaces: ``Box`` of any shape (flattened to float32); others refused;
-- a fixed set of agents for episodes of a fixed length: ``max_cycles`` steps (the env's
-  own ``max_cycles`` attribute, e.g. MPE's, unless given); an agent that leaves early is
-  an error naming it.
+The learner acts with a Gumbel-softmax sample of each agent's logits (as PARL's MADDPG),
+which drives ``Box(0, 1, (n,))`` actions (the sample itself) and ``Discrete(n)`` ones (its
+argmax); what else is refused is in ``action_kind``, ``obs_size``, ``ParallelVectorEnv``
+and REPRODUCIBILITY.md ("Any PettingZoo env").
 
 Seeding: every episode resets the env with a seed drawn from ``rng`` (a numpy
 ``Generator``), so the run's checkpoint, which saves ``rng``'s state, resumes the env

@@ -79,9 +79,8 @@ def describe_env_run(spec: str) -> str:
     from .any_env import load_factory
     from .env_run import EnvRunConfig
 
-    factory = load_factory(spec)
+    params = factory_parameters(load_factory(spec))
     cfg = EnvRunConfig(experiment=spec)
-    params = factory_parameters(factory)
     rows = []
     for row in describe(cfg):
         rows.append(row)

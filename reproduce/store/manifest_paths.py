@@ -1,12 +1,8 @@
-"""Commands recorded without the paths of the machine that ran them.
-
-A manifest's ``command`` tells a reader how a run was made; an absolute path in it (into
-someone's home folder or checkout) says only where that checkout was. From now on
-``relative_command`` writes paths relative to the repository root (a path outside it keeps
-its part from the last ``results`` folder on); ``python -m reproduce.store.manifest_paths
-[RESULTS]`` rewrites that one field of the manifests already committed, in place, and
-changes nothing else in them.
-"""
+"""Commands recorded without the paths of the machine that ran them: a manifest's ``command``
+tells a reader how a run was made, and an absolute path in it says only where that checkout
+was. ``relative_command`` writes paths relative to the repository root; ``python -m
+reproduce.store.manifest_paths [RESULTS]`` rewrites that one field of the manifests already
+committed, in place, and changes nothing else in them."""
 
 from __future__ import annotations
 
