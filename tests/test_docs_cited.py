@@ -1,6 +1,8 @@
 """Every document that the code, the tests or the docs cite is in the repository."""
 
+import functools
 import re
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,11 +30,11 @@ def test_every_cited_markdown_file_exists():
 
 
 DOCS = sorted(
-    [ROOT / "README.md", ROOT / "REPRODUCIBILITY.md"]
+    [ROOT / "README.md", ROOT / "REPRODUCIBILITY.md", ROOT / "ARCHITECTURE.md"]
     + [p for p in (ROOT / "docs").rglob("*.md")]
     + [p for p in (ROOT / "results").rglob("*.md") if not SKIP & set(p.parts)]
 )
-"""The documents a reader follows links in: the two top-level ones, docs/ and every
+"""The documents a reader follows links in: the three top-level ones, docs/ and every
 README, table and note under results/ (written by hand or by the pipeline)."""
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 HISTORICAL = {
@@ -81,7 +83,7 @@ def test_every_image_and_python_file_the_docs_name_exists():
         for path, file in cited:
             if path in moved:
                 commit, now = moved[path]
-                if not (ROOT / now).exists() or not _existed(commit, path, doc.parent):
+                if not (ROOT / now).exists() or not _existed(commit, path):
                     missing.append(f"{name} names {path}: PATHS.md has it at {commit} as {now}")
                 continue
             by_path = file.endswith(".py") and "/" in path
@@ -95,9 +97,9 @@ def test_every_image_and_python_file_the_docs_name_exists():
     assert not missing, "\n".join(sorted(set(missing)))
 
 
-def _existed(commit: str, path: str, folder: Path = ROOT) -> bool:
+@functools.cache
+def _existed(commit: str, path: str) -> bool:
     """``path`` (from the root, or a bare name anywhere in the tree) was in ``commit``."""
-    import subprocess
 
     shallow = subprocess.run(["git", "rev-parse", "--is-shallow-repository"], cwd=ROOT,
                              capture_output=True, text=True)  # fmt: skip
@@ -112,31 +114,23 @@ def _existed(commit: str, path: str, folder: Path = ROOT) -> bool:
 
 
 def test_every_path_the_docs_quote_is_in_the_repository():
-    """A path quoted in code marks (`dir/name.ext`) is in the repository, from the root or
-    the document's folder, or by its name where it has moved; ``out/`` is what the commands
-    write. The paper is cited by its DOI and journal page, not by a path outside the
-    repository."""
+    """A path quoted in code marks (`dir/name.ext`; a .py path: the test above) is in the
+    repository, from the root or the document's folder, or by its name where it has moved;
+    ``out/`` is what the commands write. The paper is cited by its DOI and journal page, not
+    by a path outside the repository."""
     have = {p.name for p in ROOT.rglob("*") if p.is_file() and not SKIP & set(p.parts)}
     missing = []
     for doc in DOCS:
         name = str(doc.relative_to(ROOT))
         moved = _moved(doc)
         for path in re.findall(r"`([\w.-]+(?:/[\w.-]+)+\.[A-Za-z]\w*)`", doc.read_text()):
+            if path.endswith(".py"):
+                continue  # by its path, in test_every_image_and_python_file_the_docs_name_exists
             if path in moved and (ROOT / moved[path][1]).exists():
-                continue
-            gone = (name, path) in HISTORICAL and _existed(HISTORICAL[name, path], path)
-            if (
-                path.endswith(".py")
-                and not gone
-                and not ((ROOT / path).exists() or (doc.parent / path).exists())
-            ):
-                missing.append(f"{name} quotes {path}")
                 continue
             if path.startswith("out/") or path.split("/")[-1] in have:
                 continue
             if (ROOT / path).exists() or (doc.parent / path).exists():
-                continue
-            if (name, path) in HISTORICAL and _existed(HISTORICAL[name, path], path):
                 continue
             missing.append(f"{name} quotes {path}")
     assert not missing, "\n".join(sorted(set(missing)))
