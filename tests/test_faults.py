@@ -1,6 +1,7 @@
 """Faults a long protocol meets, injected (not by hand): SIGKILL in the middle of a
 checkpoint write and of a run folder's final writes, a full disk (ENOSPC) inside the
-atomic writer, and a run folder deleted while its run trains. For each: what the user
+atomic writer, a run folder deleted while its run trains, and Ctrl-C during a parallel
+protocol (reaching the whole process group or the driver alone). For each: what the user
 sees, what survives (never a finished run, at most the unfinished part of one run since
 its last checkpoint), and that running the command again ends byte-identical to a run
 that met no fault."""

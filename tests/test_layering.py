@@ -35,28 +35,18 @@ def _imports(path: Path, root: Path = ROOT) -> set[str]:
     return out
 
 
-@pytest.mark.parametrize(
-    ("folder", "forbidden"),
-    [
-        ("paper_env", ("agents", "reproduce")),
-        ("agents", ("paper_env", "reproduce")),
-        (
-            "reproduce/store",
-            (
-                "agents",
-                "torch",
-                "reproduce.run",
-                "reproduce.analysis",
-                "reproduce.studies",
-                "reproduce.cli",
-                "reproduce.cli_args",
-                "reproduce.parl_crosscheck",
-            ),
-        ),
-        ("reproduce/run", ("reproduce.analysis", "reproduce.studies", "reproduce.cli")),
-        ("reproduce/analysis", ("reproduce.studies", "reproduce.cli")),
-    ],
-)
+FLOORS = ("reproduce.store", "reproduce.run", "reproduce.analysis", "reproduce.studies",
+          "reproduce.cli")  # fmt: skip
+"""``reproduce/``'s floors, lowest first (ARCHITECTURE.md): each imports only those below."""
+STORE_ALSO = ("agents", "torch", "reproduce.cli_args", "reproduce.parl_crosscheck")
+"""What the run store, torch-free and below everything, may not import besides the floors."""
+RULES = [("paper_env", ("agents", "reproduce")), ("agents", ("paper_env", "reproduce"))] + [
+    (floor.replace(".", "/"), (*(STORE_ALSO if not i else ()), *FLOORS[i + 1 :]))
+    for i, floor in enumerate(FLOORS[:-1])
+]
+
+
+@pytest.mark.parametrize(("folder", "forbidden"), RULES)
 def test_no_forbidden_imports(folder, forbidden):
     bad = []
     for path in sorted((ROOT / folder).rglob("*.py")):
@@ -214,14 +204,14 @@ def test_the_checkout_is_defined_once_and_every_user_takes_it_from_there():
         assert importlib.import_module(name).CHECKOUT == ROOT, name
 
 
-REPORTS = ("reproduce.analysis.report", "reproduce.studies.readme",
-           "reproduce.studies.benchmark.table", "reproduce.studies.robustness.table",
-           "reproduce.studies.calibration.report", "reproduce.studies.stability.report",
-           "reproduce.studies.parl_crosscheck.table", "reproduce.studies.reruns.compare",
-           "reproduce.studies.summary", "reproduce.studies.stability.fit",
-           "reproduce.studies.env_runs.curves", "reproduce.store.runfolder",
-           "reproduce.store.atomic", "reproduce.store.lock", "reproduce.store.identity",
-           "reproduce.run.check", "reproduce.run.cost")  # fmt: skip
+REPORTS = sorted(
+    {".".join(p.relative_to(ROOT).with_suffix("").parts) for p in [
+        *ROOT.glob("reproduce/studies/*/table.py"), *ROOT.glob("reproduce/studies/*/report.py"),
+        *ROOT.glob("reproduce/store/[!_]*.py")]}
+    | {"reproduce.analysis.report", "reproduce.studies.readme", "reproduce.studies.summary",
+       "reproduce.studies.reruns.compare", "reproduce.studies.stability.fit",
+       "reproduce.studies.env_runs.curves", "reproduce.run.check", "reproduce.run.cost"}
+)  # fmt: skip
 """The report path and the results check: they read files, and need no torch to do it."""
 
 
@@ -243,7 +233,7 @@ def test_the_agents_package_exports_every_public_name_lazily():
         assert getattr(agents, name).__name__ == name or callable(getattr(agents, name))
 
 
-def test_building_the_parser_loads_no_study_code():
+def test_building_the_parser_loads_only_the_studies_commands():
     """``reproduce --help`` (every study's parser) imports each study's ``commands`` only:
     what a verb runs is imported by its handler, so the parser loads neither torch, scipy
     nor pandas, nor any module of ``run/``, ``analysis/`` or ``store/``."""
