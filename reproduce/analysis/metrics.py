@@ -129,14 +129,14 @@ def stable_training_time(means: np.ndarray, window: int = WINDOW, band: float = 
     return (k + 1) * int(window)
 
 
-def run_window(run: RunLog, default: int = WINDOW) -> int:
-    """The window of a run: its config's ``window``, else ``default``.
+def run_window(run: RunLog) -> int:
+    """The window of a run: its config's ``window``, else D21's ``WINDOW``.
 
     A run too short for ``REF_WINDOWS`` complete windows (a ``--quick`` run without a
     ``window`` in its config) gets ``episodes // (REF_WINDOWS + 3)``, at least 1.
     """
     window = _run_config(run).get("window")
-    window = int(window or default) if isinstance(window, int) else int(default)
+    window = int(window) if isinstance(window, int) and window else WINDOW
     episodes = int(np.asarray(run.returns).shape[0])
     if episodes // window < REF_WINDOWS:
         window = max(1, episodes // (REF_WINDOWS + 3))

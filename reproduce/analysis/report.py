@@ -32,8 +32,8 @@ from .tables import (
     write_tables,
 )
 
-Sections = Callable[[Path, dict, bool], tuple[list[str], list[str]]]
-"""The studies' parts of a README: ``(results_dir, tables, main)`` -> the lines above the
+Sections = Callable[[Path, dict], tuple[list[str], list[str]]]
+"""The studies' parts of a README: ``(results_dir, tables)`` -> the lines above the
 protocol's verdicts (the main README's summary) and those below them (each study's
 section); ``reproduce.studies.readme.sections`` is the pipeline's. The report knows no study."""
 HEADLINE = (
@@ -150,7 +150,7 @@ def write_results_readme(
     results_dir = Path(results_dir)
     claims = paper_claims(paper_dir)
     paper_dir = _readable_paper_dir(results_dir, paper_dir)
-    above, below = sections(results_dir, tables, note is None) if sections else ([], [])
+    above, below = sections(results_dir, tables) if sections else ([], [])
     out = _header(results_dir, tables, runs, runs_root, paper_dir, note)
     out += above
     out += _headline_section(tables, claims)
@@ -354,10 +354,6 @@ RENDERED = (
 section to link them, what they show, and the links."""
 
 
-def _runs(runs_root: Path) -> list[RunLog]:
-    return finished_runs(Path(runs_root)) if Path(runs_root).exists() else []
-
-
 def _existing_figures(results_dir: Path) -> dict[str, list[Path]]:
     folder = Path(results_dir) / "figures"
     out = {}
@@ -371,7 +367,7 @@ def make_tables(
 ) -> list[Path]:
     """``reproduce tables``: write ``results_dir/tables/*`` from the finished runs."""
     folder = Path(results_dir) / "tables"
-    write_tables(_runs(runs_root), folder, paper_dir, rng_seed)
+    write_tables(finished_runs(Path(runs_root)), folder, paper_dir, rng_seed)
     return [folder / name for name in TABLE_FILES]
 
 
@@ -380,7 +376,7 @@ def make_figures(
 ) -> list[Path]:
     """``reproduce figures``: write ``results_dir/figures/*`` (Figs. 5, 6, 9, 10 that the
     runs allow) and, since they are cheap and the figures rest on them, the tables."""
-    runs = _runs(runs_root)
+    runs = finished_runs(Path(runs_root))
     frames = write_tables(runs, Path(results_dir) / "tables", paper_dir, rng_seed)
     written = write_figures(runs, Path(results_dir) / "figures", paper_dir, frames)
     paths = [p for files in written.values() for p in files]
@@ -396,7 +392,7 @@ def make_readme(
 ) -> Path:
     """``reproduce compare``: write ``results_dir/README.md`` (verdicts from freshly
     computed tables; links to the figures already drawn)."""
-    runs = _runs(runs_root)
+    runs = finished_runs(Path(runs_root))
     frames = compute_tables(runs, paper_dir, rng_seed)
     figures = _existing_figures(results_dir)
     return write_results_readme(
@@ -417,7 +413,7 @@ def make_all(
     and write ``results_dir/tables/*``, ``results_dir/figures/*`` (unless ``figures`` is
     False) and ``results_dir/README.md``. Missing experiments or methods become 'missing'
     rows; 1 or 2 seeds give 'inconclusive'. Returns the frames and written paths."""
-    runs = _runs(runs_root)
+    runs = finished_runs(Path(runs_root))
     results_dir = Path(results_dir)
     frames = write_tables(runs, results_dir / "tables", paper_dir, rng_seed)
     figs = write_figures(runs, results_dir / "figures", paper_dir, frames) if figures else None

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ..paper_numbers import PAPER_DIR, paper_table
-from ..protocol import EXPERIMENTS, FINAL_SCENES, PAPER_SCENES
+from ..protocol import EXPERIMENTS, FINAL_SCENES, METHODS, PAPER_SCENES
 from ..store.atomic import atomic_write_bytes
 from ..store.runfolder import RunLog
 from . import metrics, stats
@@ -20,7 +20,6 @@ from .manifests import run_table
 from .stability import StabilityRule, stable_time
 from .writers import csv_bytes, fmt_number, interval_text, md_table
 
-METHODS = ("maddpg", "mptnce")
 METHOD_LABEL = {"maddpg": "MADDPG", "mptnce": "MPT-NCE"}
 MIN_SEEDS = 3
 TOLERANCE_PP = 0.01
@@ -416,7 +415,7 @@ TABLE_FILES = (
     "runs.csv",
     "README.md",
 )
-"""What ``write_tables`` writes, in order."""
+"""What ``write_tables`` writes, in the order ``report.make_figures`` lists them."""
 
 
 def method_curves(

@@ -1,5 +1,6 @@
-"""The one markdown and CSV writer of every table: numbers as text, intervals, markdown
-tables and plain CSV bytes (the committed tables' exact format)."""
+"""The shared markdown and CSV writer of the tables: numbers as text, intervals, markdown
+tables and plain CSV bytes (the committed tables' exact format; the calibration's CSVs keep
+their own, committed before this writer)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ import pandas as pd
 
 
 def csv_bytes(df: pd.DataFrame) -> bytes:
-    """Plain CSV (``pandas.read_csv`` reads it with default arguments); the notes that go
-    with each file are in ``tables/README.md``."""
+    """Plain CSV (``pandas.read_csv`` reads it with default arguments): 4-decimal floats,
+    ``NA`` for missing values, no index."""
     buf = io.StringIO()
     df.to_csv(buf, index=False, float_format="%.4f", na_rep="NA", lineterminator="\n")
     return buf.getvalue().encode()

@@ -8,15 +8,14 @@ from pathlib import Path
 from .reruns.compare import headline
 
 
-def sections(results_dir: Path, tables: dict, main: bool) -> tuple[list[str], list[str]]:
-    """``analysis.report.Sections``: above the protocol's verdicts, the main README's
-    summary (``main``: not another reading's README); below them, the calibration's and
-    every other study's sections."""
+def sections(results_dir: Path, tables: dict) -> tuple[list[str], list[str]]:
+    """``analysis.report.Sections`` of the main README: above the protocol's verdicts, the
+    summary; below them, the calibration's and every other study's sections."""
     from .calibration.report import calibrated_tables, calibration_sections
     from .summary import summary_section
 
     calibrated = calibrated_tables(results_dir)
-    above = summary_section(results_dir, tables, calibrated) if main else []
+    above = summary_section(results_dir, tables, calibrated)
     below = calibration_sections(results_dir, tables, calibrated) + study_sections(results_dir)
     return above, below
 

@@ -38,10 +38,9 @@ def handle_calibrate(args) -> int:
         return cli_args.printed(write_calibration(results))
     if step == "report":
         from ...analysis.report import make_all
-        from ..readme import sections
 
         root = calibration.calibrated_root(results)
-        out = make_all(root / "runs", root, note=NOTE, sections=sections)
+        out = make_all(root / "runs", root, note=NOTE)
         print(f"{out['readme']} ({out['runs']} finished runs)")
         return 0
     if step.startswith("protocol"):

@@ -90,15 +90,15 @@ def calibration_sections(
             f"- {e}: `{s['candidate']}` selected, loss {s['loss']:.3f} against the "
             f"tolerance {cal.TOLERANCE} ({status}); the Table 5 held-out check {held}{cross}."
         )
-    runs = finished_runs(cal.calibrated_root(results_dir) / "runs")
     if calibrated is None:
-        calibrated = compute_tables(runs)
+        calibrated = compute_tables([])
     expected = len(cal.PROTOCOL_SEEDS) * len(cal.METHODS) * len(chosen)
+    finished = len(calibrated["runs"])  # run_table: one row per finished run
     out += [
         "",
         "## Verdicts under the default and the calibrated reading",
         "",
-        f"Calibrated reading: {len(runs)} of {expected} protocol runs finished (seeds "
+        f"Calibrated reading: {finished} of {expected} protocol runs finished (seeds "
         "0-9, both methods, the selected reading of each experiment; "
         "[calibrated/README.md](calibrated/README.md) has its tables and figures). The "
         "same verdict rules as above; cells are verdict: our % [95% CI].",

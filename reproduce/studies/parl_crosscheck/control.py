@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ... import protocol
+from ...parl_crosscheck import settings
 from ..benchmark import plan as benchmark
 
 SCENE = "simple_tag"
@@ -24,11 +25,16 @@ MADDPG = {"update_order": "sequential"}
 """The one field that differs from the benchmark's runs."""
 
 
+def root(results: Path) -> Path:
+    """Where the control's runs live (``runs/`` below it), beside PARL's."""
+    return settings.root(results) / "control"
+
+
 def plan(results: Path, seeds: Sequence[int] = protocol.SEEDS) -> list[tuple]:
     """``(config, root)`` per seed: the benchmark's MADDPG ``simple_tag`` config of that
     seed with PARL's update order."""
     return [
-        (cfg.with_overrides({"maddpg": MADDPG}), Path(results) / "parl_crosscheck" / "control")
+        (cfg.with_overrides({"maddpg": MADDPG}), root(results))
         for cfg, _ in benchmark.plan(results, scenes=(SCENE,), seeds=seeds)
         if cfg.method == "maddpg"
     ]

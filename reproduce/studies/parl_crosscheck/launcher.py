@@ -1,4 +1,5 @@
-"""``reproduce parl-crosscheck train|status``: the PARL driver's runs from the main venv.
+"""``reproduce parl-crosscheck train|status|report|control|control-status``: the PARL
+driver's runs from the main venv.
 
 Each run is one subprocess of ``.parl-venv/bin/python -m reproduce.parl_crosscheck.driver``
 with one thread (``OMP_NUM_THREADS=1`` and the like), at most ``jobs`` at a time, started

@@ -23,8 +23,11 @@ import pandas as pd
 from ...analysis import metrics, stats
 from ...analysis.figures import save_figure
 from ...analysis.writers import csv_bytes, md_table
+from ...parl_crosscheck import settings
 from ...store.atomic import atomic_write_bytes
 from ...store.runfolder import RunLog, finished_runs, read_manifest
+from ..benchmark import plan as benchmark
+from .control import root as control_root
 
 SIDES = ("ours", "parl")
 CONTROL = "ours_sequential"
@@ -60,13 +63,12 @@ both against the history where it is at hand)."""
 
 def side_runs(results: Path) -> dict[str, list[RunLog]]:
     """Each side's finished runs; the control's key only where it has a finished run."""
-    results = Path(results)  # finished_runs of a missing folder: none
-    ours = finished_runs(results / "benchmark" / "runs")
+    ours = finished_runs(benchmark.root(results) / "runs")  # a missing folder: no runs
     out = {
-        "parl": finished_runs(results / "parl_crosscheck" / "runs"),
+        "parl": finished_runs(settings.root(results) / "runs"),
         "ours": [r for r in ours if r.experiment == "simple_tag" and r.method == "maddpg"],
     }
-    if seq := finished_runs(results / "parl_crosscheck" / "control" / "runs"):
+    if seq := finished_runs(control_root(results) / "runs"):
         out[CONTROL] = seq
     return out
 
@@ -428,7 +430,7 @@ def write(results: Path) -> list[Path]:
         if CONTROL in by_side
         else {}
     )
-    out = Path(results) / "parl_crosscheck"
+    out = settings.root(results)
     paths = [out / "table.csv", out / "wall_times.csv", out / "table.md"]
     atomic_write_bytes(paths[0], csv_bytes(df))
     atomic_write_bytes(paths[1], csv_bytes(walls))

@@ -300,7 +300,7 @@ def demo(out: Path, seed: int) -> list[Path]:
     from paper_env.render import save_episode
 
     written = []
-    for scenario in ("prediction", "tracking"):
+    for scenario in EXPERIMENTS:
         env = parallel_env(scenario, render_mode="rgb_array")
         paths = save_episode(env, out / scenario, seed=seed, stem=scenario)
         written += [paths[0], paths[-2], paths[-1]]

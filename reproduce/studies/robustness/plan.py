@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ...protocol import EXPERIMENTS, METHODS
 from ...store.runfolder import RunLog, finished_run, run_folder
 
 SEEDS = (0, 1, 2, 3, 4)
-EXPERIMENTS = ("prediction", "tracking")
 
 
 @dataclass(frozen=True)
@@ -97,7 +97,7 @@ def plan(
     for s in seeds:
         for name in readings:
             for e in EXPERIMENTS:
-                for m in ("maddpg", "mptnce"):
+                for m in METHODS:
                     cfg, where = _config(results, BY_NAME[name], e, m, s, is_quick)
                     out.setdefault((cfg.hash(), str(where)), (cfg, where))
     return list(out.values())
@@ -110,7 +110,7 @@ def reading_runs(
     baseline, ``seeds`` only (so every column rests on the same seeds)."""
     out = []
     for e in EXPERIMENTS:
-        for m in ("maddpg", "mptnce"):
+        for m in METHODS:
             for s in seeds:
                 cfg, where = _config(results, reading, e, m, s, is_quick)
                 run = finished_run(run_folder(where, cfg), cfg.hash())

@@ -11,11 +11,13 @@ import numpy as np
 import pandas as pd
 
 from ...analysis.figures import save_figure
+from ...analysis.metrics import CURVES
 from ...analysis.tables import VERDICTS, prediction_table, seed_metrics, table4, table5
 from ...analysis.writers import csv_bytes, md_table
+from ...protocol import EXPERIMENTS, METHODS
 from ...store.atomic import atomic_write_bytes
 from ..calibration.report import ROWS
-from .plan import BY_NAME, EXPERIMENTS, NAMES, READINGS, SEEDS, reading_runs, root
+from .plan import BY_NAME, NAMES, READINGS, SEEDS, reading_runs, root
 
 RATE_CLAIM = "prediction rate > 90% (D24 default)"
 
@@ -39,7 +41,7 @@ def robustness_table(
         sel = sel[sel["seeds"] > 0]
         rate = sel.iloc[0] if len(sel) else None
         n = {(e, m): sum(r.experiment == e and r.method == m for r in runs)
-             for e in EXPERIMENTS for m in ("maddpg", "mptnce")}  # fmt: skip
+             for e in EXPERIMENTS for m in METHODS}  # fmt: skip
         rows.append({
             "claim": RATE_CLAIM, "reading": name,
             "verdict": "missing" if rate is None else rate["verdict_over_90"],
@@ -158,7 +160,6 @@ def write(
 
 PANELS = tuple((table, e) for table in ("table4", "table5") for e in EXPERIMENTS)
 PANEL_TITLE = {"table4": "Table 4 (stable reward)", "table5": "Table 5 (stable time)"}
-CURVES = ("overall", "detection", "interference")
 
 
 def figure(df: pd.DataFrame, out_dir: Path, readings: Sequence[str] = NAMES) -> list[Path]:

@@ -13,18 +13,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ...analysis.metrics import CURVES
 from ...analysis.stability import D22, RunMetricsMemo, StabilityRule, by_name, grid
 from ...analysis.tables import seed_metrics
 from ...paper_numbers import PAPER_DIR, paper_table
+from ...protocol import EXPERIMENTS
 from ...store.runfolder import RunLog, finished_runs
 
 TOLERANCE = 5000
 """Matched: every one of the six rows' mean stable time within 5,000 episodes of the
 paper's (the scene calibration's held-out Table 5 band)."""
 SCENE_READINGS = ("default", "calibrated")
-ROWS = tuple(
-    (e, c) for e in ("prediction", "tracking") for c in ("overall", "detection", "interference")
-)
+ROWS = tuple((e, c) for e in EXPERIMENTS for c in CURVES)
 HALVES = {"seeds 0-4": tuple(range(5)), "seeds 5-9": tuple(range(5, 10))}
 
 
