@@ -52,7 +52,7 @@ are errors, and each field's docstring becomes its description (``reproduce conf
 --describe``)."""
 
 
-class _FromDict:
+class FromDict:
     """Plain-data round trip for the frozen configs below (nested configs included)."""
 
     @classmethod
@@ -66,7 +66,7 @@ class _FromDict:
 
 
 @dataclass(frozen=True, config=CONFIG)
-class OptimConfig(_FromDict):
+class OptimConfig(FromDict):
     """Adam and gradient clipping, shared by every actor and critic."""
 
     actor_lr: Positive = 0.01
@@ -86,7 +86,7 @@ class OptimConfig(_FromDict):
 
 
 @dataclass(frozen=True, config=CONFIG)
-class MADDPGConfig(_FromDict):
+class MADDPGConfig(FromDict):
     """PARL's MADDPG, number by number (docs/parl-maddpg.md), plus the batching choices."""
 
     gamma: Unit = 0.95
@@ -141,7 +141,7 @@ class MADDPGConfig(_FromDict):
 
 
 @dataclass(frozen=True, config=CONFIG)
-class MPTNCEConfig(_FromDict):
+class MPTNCEConfig(FromDict):
     """MPT-NCE's two modules (Section 3.2): Eq. 7 and Eq. 9 coefficients and their readings.
 
     With ``alpha=1, delta=0, beta=1, phi=0`` and ``target_form='discounted'`` MPT-NCE is

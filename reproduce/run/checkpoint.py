@@ -1,6 +1,7 @@
 """``resume.pt``: an unfinished run's state (``RunState``) with its learner and its env's
-RNG, saved at each checkpoint and loaded as data only (``load_checkpoint``). The one part of
-the run folder that needs torch."""
+RNG, saved at each checkpoint and loaded as data only (``load_checkpoint``); and
+``save_torch``, the atomic writer of every ``.pt`` file of a run folder (the parts that need
+torch)."""
 
 from __future__ import annotations
 

@@ -13,10 +13,10 @@ import json
 from dataclasses import field
 from typing import Any, Literal, Self
 
-from pydantic import StrictBool, TypeAdapter, ValidationError
+from pydantic import StrictBool, ValidationError
 from pydantic.dataclasses import dataclass
 
-from agents.config import CONFIG, Count, MADDPGConfig, MPTNCEConfig, PositiveCount
+from agents.config import CONFIG, Count, FromDict, MADDPGConfig, MPTNCEConfig, PositiveCount
 from paper_env import make_config
 
 from ..protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WINDOW
@@ -24,17 +24,19 @@ from ..protocol import EPISODES, EXPERIMENTS, FINAL_SCENES, METHODS, SCENES, WIN
 __all__ = ["EXPERIMENTS", "METHODS", "ExperimentConfig", "quick"]
 
 
-class Overridable:
+class Overridable(FromDict):
     """What the run configs (``ExperimentConfig``, ``env_run.EnvRunConfig``) do alike: load from
-    a dict, copy with overrides."""
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Self:
-        return TypeAdapter(cls).validate_python(data)
+    a dict (``agents.config.FromDict``), copy with overrides, hash."""
 
     def with_overrides(self, overrides: dict[str, Any]) -> Self:
         """A copy with nested overrides merged in (``{"maddpg": {"batch_size": 64}}``)."""
         return self.from_dict(merge_overrides(dataclasses.asdict(self), overrides))
+
+    @staticmethod
+    def digest(data: dict[str, Any]) -> str:
+        """The config hash of a config's plain data: 16 hex digits of its sorted JSON."""
+        blob = json.dumps(data, sort_keys=True, default=list).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
 
 
 @dataclass(frozen=True, config=CONFIG)
@@ -98,8 +100,7 @@ class ExperimentConfig(Overridable):
         d = self.to_dict()
         added = getattr(self.scene_config(), "added_defaults", {})
         d["env"] = {k: v for k, v in d["env"].items() if k not in added or added[k] != v}
-        blob = json.dumps(d, sort_keys=True, default=list).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
+        return self.digest(d)
 
 
 def explain(err: BaseException) -> str:

@@ -20,7 +20,6 @@ as the paper's; the env's own teams are its agent-name prefixes (``prefix_of``),
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import re
@@ -87,12 +86,8 @@ class EnvRunConfig(Overridable):
     def n_worlds(self) -> int:
         return 1
 
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
     def hash(self) -> str:
-        blob = json.dumps(self.to_dict(), sort_keys=True, default=list).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
+        return self.digest(self.to_dict())
 
     def run_folder(self, results: Path) -> Path:
         """For ``store.runfolder.run_folder``, which imports nothing of ``reproduce.run``."""

@@ -58,13 +58,14 @@ def make_agent(
 def prepare(folder: Path, cfg: ExperimentConfig, create: bool = True) -> str:
     """Check (and with ``create``, set up) the run folder; returns ``new``, ``resume`` or
     ``finished``. Raises ``RunConflict`` if the folder holds another config."""
-    state = folder_state(folder, cfg.hash())
+    digest = cfg.hash()
+    state = folder_state(folder, digest)
     if state == "other":
-        raise RunConflict(other_config(folder, cfg.hash()))
+        raise RunConflict(other_config(folder, digest))
     if state != "missing":
         return state
     if create:
-        atomic_write_json(folder / "config.json", {**cfg.to_dict(), "config_hash": cfg.hash()})
+        atomic_write_json(folder / "config.json", {**cfg.to_dict(), "config_hash": digest})
     return "new"
 
 

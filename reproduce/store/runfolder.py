@@ -1,4 +1,4 @@
-"""The on-disk format of one training run, and atomic writes.
+"""The on-disk format of one training run, and reading it back.
 
 ``results/runs/<experiment>/<method>/seed<k>/`` holds:
 
@@ -14,8 +14,9 @@
 - ``checkpoint_final.pt`` the final learner (weights, targets, optimizers) without replay
 - ``resume.pt``     everything needed to resume (while running; removed when finished)
 
-Every file is written atomically (``atomic.py``); ``resume.pt`` is written and read by
-``reproduce/run/checkpoint.py`` (torch), the rest here, torch-free.
+Every file is written atomically (``atomic.py``): the ``.pt`` files by
+``reproduce/run/checkpoint.py`` (torch), ``returns.npz`` here, the rest by
+``reproduce/run/train.py``; everything here is torch-free.
 """
 
 from __future__ import annotations
