@@ -4,7 +4,6 @@ results folder, the launcher; each parsed or refused with a message naming the f
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from . import overrides
@@ -108,15 +107,6 @@ def training(p) -> None:
     p.add_argument("--device", default=None, help="torch device: cpu or cuda")
     p.add_argument("--no-tensorboard", action="store_true",
                    help="write no TensorBoard event files (<results>/tb/)")  # fmt: skip
-
-
-def check_results(path: Path) -> None:
-    """Before training: ``--results`` is a folder (or can become one) this process may write."""
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"--results {path} is a file, not a folder")
-    probe = path if path.exists() else next((p for p in path.parents if p.exists()), Path("."))
-    if not os.access(probe, os.W_OK):
-        raise ValueError(f"--results {path}: {probe} is not writable")
 
 
 FLAGGED = {"experiment": "--experiment", "method": "--method", "seed": "--seed",

@@ -72,12 +72,30 @@ def test_interrupt_says_how_to_resume(monkeypatch, tmp_path, capsys):
     assert "interrupted" in err and "run the same command again to resume" in err
 
 
-def test_results_path_that_is_a_file(tmp_path, capsys):
+TRAINING_VERBS = [
+    TRAIN,
+    ["all", "--quick", "--experiments", "prediction", "--seeds", "0"],
+    ["benchmark", "train", "--quick", "--only", "simple_tag", "--seeds", "0"],
+]
+"""Verbs that train a plan: the launcher checks their results folder and launcher (a
+verb's own plan may refuse first: robustness and calibrate protocol without a calibration)."""
+
+
+@pytest.mark.parametrize("argv", TRAINING_VERBS, ids=lambda a: " ".join(a[:2]))
+def test_results_path_that_is_a_file(argv, tmp_path, capsys):
     target = tmp_path / "results"
     target.write_text("x")
-    assert main([*TRAIN, "--results", str(target)]) == 2
+    assert main([*argv, "--results", str(target)]) == 2
     assert "is a file, not a folder" in capsys.readouterr().err
     assert target.read_text() == "x"
+
+
+@pytest.mark.parametrize("argv", TRAINING_VERBS[1:], ids=lambda a: " ".join(a[:2]))
+def test_address_without_the_ray_launcher_is_refused(argv, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main([*argv, "--results", str(out), "--address", "auto"]) == 2
+    assert "--address needs --launcher ray" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_read_only_results_folder(monkeypatch, tmp_path, capsys):

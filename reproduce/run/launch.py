@@ -3,16 +3,26 @@
 
 from __future__ import annotations
 
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from multiprocessing import active_children, get_context
 from pathlib import Path
 
 from ..store.lock import RunBusy
 from ..store.runfolder import folder_state, read_manifest, run_folder
 from . import cost
 from .process import check_device
-from .worker import call, pool_worker_init, stop_pool
+from .worker import call, pool_worker_init
+
+
+def check_results(path: Path) -> None:
+    """Before training: ``--results`` is a folder (or can become one) this process may write."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--results {path} is a file, not a folder")
+    probe = path if path.exists() else next((p for p in path.parents if p.exists()), Path("."))
+    if not os.access(probe, os.W_OK):
+        raise ValueError(f"--results {path}: {probe} is not writable")
 
 
 def run_all(
@@ -28,6 +38,10 @@ def run_all(
     a config (trained under ``results``) or a ``(config, results_root)`` pair. A run that
     another driver is training (its folder's lock is held) is skipped, not failed."""
     from .train import prepare
+
+    if address and launcher != "ray":
+        raise ValueError("--address needs --launcher ray")
+    check_results(Path(results))
 
     items = [p if isinstance(p, tuple) else (p, Path(results)) for p in plan]
     if launcher == "local":  # under Ray the workers check the GPU Ray gives them
@@ -143,3 +157,16 @@ def status(plan: list, results: Path) -> int:
         print(f"mean wall time per run {mean / 60:.1f} min; remaining about {eta / 3600:.2f} h "
               "on one process (divide by --jobs)")  # fmt: skip
     return 0
+
+
+def stop_pool(pool) -> None:
+    """On Ctrl-C in the driver: no queued run starts, and the running ones stop now (each
+    resumes from its last checkpoint; the atomic writer leaves at most a temp file, the
+    run lock goes with the process), whether the signal reached the whole process group
+    (a terminal) or the driver alone (``kill -INT``, a container without a terminal)."""
+    workers = active_children()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in workers:
+        proc.terminate()
+    for proc in workers:
+        proc.join(timeout=30)

@@ -37,23 +37,8 @@ def pool_worker_init() -> None:
     """A process-pool worker's set-up: ``init_worker``, and Ctrl-C left to the driver.
     ``concurrent.futures`` hands a worker's KeyboardInterrupt back as the task's result
     and gives the worker the next queued run, so a worker that took Ctrl-C itself went on
-    training the queue; the driver stops the workers instead (``stop_pool``)."""
+    training the queue; the driver stops the workers instead (``launch.stop_pool``)."""
     import signal
 
     init_worker()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def stop_pool(pool) -> None:
-    """On Ctrl-C in the driver: no queued run starts, and the running ones stop now (each
-    resumes from its last checkpoint; the atomic writer leaves at most a temp file, the
-    run lock goes with the process), whether the signal reached the whole process group
-    (a terminal) or the driver alone (``kill -INT``, a container without a terminal)."""
-    import multiprocessing
-
-    workers = multiprocessing.active_children()
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in workers:
-        proc.terminate()
-    for proc in workers:
-        proc.join(timeout=30)

@@ -31,8 +31,6 @@ def handle_study(args, plan, table, allowed: tuple[str, ...], only_field: str) -
         kwargs["seeds"] = args.seeds
     if args.only is not None:
         kwargs[only_field] = cli_args.choices(args.only, allowed, "--only")
-    if args.step == "train":
-        cli_args.check_results(args.results)
     if args.step == "report":
         return cli_args.printed(table.write(args.results, **kwargs))
     runs = plan.plan(args.results, **kwargs)

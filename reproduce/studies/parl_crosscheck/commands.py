@@ -25,8 +25,9 @@ def add_parl_crosscheck(sub):
 
 
 def handle_parl_crosscheck(args) -> int:
+    from ...run.launch import check_results
     from . import launcher
 
     if args.step in ("train", "control"):
-        cli_args.check_results(args.results)
+        check_results(args.results)
     return launcher.dispatch(args)

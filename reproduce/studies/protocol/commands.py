@@ -81,8 +81,10 @@ def add_eval(sub):
 def _overrides(args) -> dict:
     overrides = cli_args.parse_set(args.set)
     cli_args.check_set(overrides, args.command)
-    if args.command in ("train", "all"):
-        cli_args.check_results(args.results)
+    if args.command == "train":
+        from ...run.launch import check_results
+
+        check_results(args.results)
     if args.device:
         overrides.setdefault("maddpg", {})["device"] = args.device
     return overrides
@@ -136,10 +138,7 @@ def _plan(args) -> list:
 def handle_all(args) -> int:
     from ...run.launch import run_all
 
-    plan = _plan(args)
-    if args.address and args.launcher != "ray":
-        raise ValueError("--address needs --launcher ray")
-    return run_all(plan, args.results, args.jobs,
+    return run_all(_plan(args), args.results, args.jobs,
                    label="protocol" if args.env is None else "env runs",
                    launcher=args.launcher, address=args.address)  # fmt: skip
 
