@@ -68,15 +68,8 @@ def main_all(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="minutes-long shrunken protocol")
     cli_args.jobs(parser)
     cli_args.results(parser)
-    parser.add_argument("--seeds", type=cli_args.parse_seeds, default=None,
-                        help=f"default {cli_args.DEFAULT_SEEDS}")  # fmt: skip
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config field of every run, e.g. env.arena=open",
-    )
+    cli_args.seeds(parser)
+    cli_args.sets(parser, "override a config field of every run, e.g. env.arena=open")
     parser.add_argument("--device", default=None, help="torch device: cpu or cuda")
     parser.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
     parser.add_argument("--against", type=Path, default=None, metavar="COMMITTED",

@@ -72,6 +72,15 @@ def printed(paths) -> int:
     return 0
 
 
+def seeds(p, what: str = f"default {DEFAULT_SEEDS}") -> None:
+    p.add_argument("--seeds", type=parse_seeds, default=None, help=what)
+
+
+def sets(p, what: str) -> None:
+    """``--set KEY=VALUE``, repeatable (``parse_set`` reads them)."""
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=what)
+
+
 def results(p, what: str = "results folder") -> None:
     p.add_argument("--results", type=Path, default=Path("results"), help=what)
 
@@ -102,8 +111,7 @@ def training(p) -> None:
     """``--results`` and what changes the runs of ``train`` / ``all`` / ``status`` / ``eval``."""
     results(p)
     p.add_argument("--quick", action="store_true", help="minutes-long shrunken protocol")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config field, e.g. mptnce.alpha=0.5")  # fmt: skip
+    sets(p, "override a config field, e.g. mptnce.alpha=0.5")
     p.add_argument("--device", default=None, help="torch device: cpu or cuda")
     p.add_argument("--no-tensorboard", action="store_true",
                    help="write no TensorBoard event files (<results>/tb/)")  # fmt: skip

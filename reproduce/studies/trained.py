@@ -13,8 +13,7 @@ def add_study(sub, name: str, what: str, subset: str):
                    help="train (resumable), status, or report: tables and figure")  # fmt: skip
     cli_args.results(p)
     cli_args.jobs(p)
-    p.add_argument("--seeds", type=cli_args.parse_seeds, default=None,
-                   help="default: the study's")  # fmt: skip
+    cli_args.seeds(p, "default: the study's")
     p.add_argument("--quick", action="store_true", help="minutes-long shrunken runs")
     p.add_argument("--only", default=None, help="comma-separated subset of the " + subset)
     cli_args.launcher(p)

@@ -16,10 +16,9 @@ def add_parl_crosscheck(sub):
                         "update order (resumable), control-status")  # fmt: skip
     cli_args.results(p)
     cli_args.jobs(p)
-    p.add_argument("--seeds", type=cli_args.parse_seeds, default=None, help="default 0-9")
+    cli_args.seeds(p, "default 0-9")
     p.add_argument("--episodes", type=cli_args.positive, default=None, help="default 25,000")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a driver setting, e.g. maddpg.learn_start=1000")  # fmt: skip
+    cli_args.sets(p, "override a driver setting, e.g. maddpg.learn_start=1000")
     p.add_argument("--venv", type=Path, default=None, help="the PARL venv (default .parl-venv)")
     return p
 

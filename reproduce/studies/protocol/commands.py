@@ -49,8 +49,7 @@ def _add_runs(sub, name: str):
         default=",".join(METHODS),
         help="comma-separated subset of " + ",".join(METHODS),
     )
-    p.add_argument("--seeds", type=cli_args.parse_seeds, default=None,
-                   help=f"default {cli_args.DEFAULT_SEEDS}")  # fmt: skip
+    cli_args.seeds(p)
     cli_args.training(p)
     return p
 

@@ -15,9 +15,8 @@ def add_stability(sub):
     cli_args.results(p)
     p.add_argument("--scene", choices=("default", "calibrated"), default="default",
                    help="table: whose runs (results/runs or results/calibrated/runs)")  # fmt: skip
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="table: a field of the rule, e.g. reference=range, entry=stays, "
-                        "stay_windows=5, smoothing=3 (default: D22)")  # fmt: skip
+    cli_args.sets(p, "table: a field of the rule, e.g. reference=range, entry=stays, "
+                  "stay_windows=5, smoothing=3 (default: D22)")  # fmt: skip
     return p
 
 
