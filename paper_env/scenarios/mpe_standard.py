@@ -21,9 +21,9 @@ DARK = (0.25, 0.25, 0.25)
 class _Chase(Scenario):
     """Adversaries (first) chase good agents; shared pieces of both MPE scenes."""
 
-    def _layout(self, config, good_radius: float, names: list[str]) -> None:
-        """What both scenes set alike: agents (``names``, adversaries first), their sizes,
-        speeds, accelerations and colours, the colliders (agents, then obstacles)."""
+    def _layout(self, config, good_radius: float, adversaries: list[str]) -> None:
+        """What both scenes set alike: agents (the ``adversaries``' names, then ``agent_<i>``),
+        their sizes, speeds, accelerations and colours, the colliders (agents, then obstacles)."""
         self.config = config
         n_adv, n_good = config.num_adversaries, config.num_good
         a = n_adv + n_good
@@ -34,7 +34,7 @@ class _Chase(Scenario):
         self.max_speed = np.array([1.0] * n_adv + [1.3] * n_good)
         self.accel = np.array([3.0] * n_adv + [4.0] * n_good)
         self._others = others_index(np.arange(a), a)
-        self.agent_names = names
+        self.agent_names = names = [*adversaries, *(f"agent_{i}" for i in range(n_good))]
         self.bodies = Bodies(a, a + config.num_obstacles, self.max_speed, np.ones(a))
         self.styles = [
             EntityStyle(n, "agent", RED if i < n_adv else GREEN) for i, n in enumerate(names)
@@ -61,7 +61,7 @@ class SimpleTag(_Chase):
     def __init__(self, config: SimpleTagConfig) -> None:
         c = config
         names = [f"adversary_{i}" for i in range(c.num_adversaries)]
-        self._layout(c, 0.05, names + [f"agent_{i}" for i in range(c.num_good)])
+        self._layout(c, 0.05, names)
         a = c.num_adversaries + c.num_good
         self.base_radius = np.concatenate([self.agent_radius, [0.2] * c.num_obstacles])
         self.styles += [
@@ -110,7 +110,7 @@ class WorldComm(_Chase):
     def __init__(self, config: WorldCommConfig) -> None:
         c = config
         names = ["leadadversary_0"] + [f"adversary_{i}" for i in range(c.num_adversaries - 1)]
-        self._layout(c, 0.045, names + [f"agent_{i}" for i in range(c.num_good)])
+        self._layout(c, 0.045, names)
         a = c.num_adversaries + c.num_good
         self.dim_c = 4
         n_ob, n_fd, n_fr = c.num_obstacles, c.num_food, c.num_forests
