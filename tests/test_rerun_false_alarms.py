@@ -89,6 +89,8 @@ def test_a_genuine_draw_is_called_differs_at_most_five_percent_of_the_time(commi
     print(f"n={n}: one group {alone:.3f}, whole folder {folders:.3f}")
     assert alone <= rc.ALPHA + 1e-9  # exhaustive: the permutation law itself, no MC error
     assert folders <= _bound(rc.ALPHA, 2 * DRAWS)
+    if n == 1:
+        assert alone == folders == 0  # one seed: the permutation law leaves nothing to flag
 
 
 def test_the_replaced_bootstrap_rule_fails_the_same_check(committed):
