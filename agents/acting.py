@@ -55,9 +55,6 @@ class PaddedActors:
         """Logits of every agent ``[N, E, A]`` (position order) from ``obs_list[i] [E, d_i]``
         (agent order, shapes already checked). No autograd graph is built: the padded copy
         does not require gradients (and skipping ``no_grad`` saves its µs per call)."""
-        versions = tuple(p._version for p in self._params)
-        if versions != self._versions:
-            self._rebuild(versions)
         buf = self._inputs.get(worlds)
         if buf is None:
             buf = self._inputs[worlds] = np.zeros(
@@ -65,8 +62,23 @@ class PaddedActors:
             )
         for p, i in enumerate(self.layout.order):
             buf[p, :, : self.layout.obs_dims[i]] = obs_list[i]
-        x = torch.from_numpy(buf).to(self._weights[0].device)
-        w1, b1, w2, b2, w3, b3 = self._weights
-        h = torch.baddbmm(b1, x, w1).relu_()
-        h = torch.baddbmm(b2, h, w2).relu_()
-        return torch.baddbmm(b3, h, w3)
+        return forward(self.weights(), torch.from_numpy(buf))
+
+    def weights(self) -> list[Tensor]:
+        """The padded stack ``[w1, b1, w2, b2, w3, b3]`` (each ``[N, ...]``), rebuilt first
+        if an actor changed; a rebuild gives a new list (``agents/lockstep.py`` caches by it)."""
+        versions = tuple(p._version for p in self._params)
+        if versions != self._versions:
+            self._rebuild(versions)
+        return self._weights
+
+
+def forward(weights: list[Tensor], x: Tensor) -> Tensor:
+    """Logits ``[M, E, A]`` of the padded stack ``weights`` on inputs ``x [M, E, d_max]``:
+    one ``baddbmm`` per layer, each of the M slices its own product (the same bits whether
+    a slice is computed in a stack of N actors or of S x N, ``tests/test_lockstep.py``)."""
+    w1, b1, w2, b2, w3, b3 = weights
+    x = x.to(w1.device)
+    h = torch.baddbmm(b1, x, w1).relu_()
+    h = torch.baddbmm(b2, h, w2).relu_()
+    return torch.baddbmm(b3, h, w3)

@@ -2,11 +2,18 @@
 
 All worlds run in lockstep (MPE episodes have a fixed length and never terminate), so
 ``reset`` resets every world; call it after ``truncated`` comes back true.
+
+Random streams: one generator draws every world's resets and mutation draws, or (``streams
+= S``) the worlds split into S equal blocks, each drawn by its own generator exactly as a
+``VectorEnv`` of that block's size would draw it. S seeds trained in lockstep thus step in
+one env and each world block gets the bits of its own single run (the physics is per world:
+no reduction crosses worlds, ``tests/test_lockstep.py``).
 """
 
 from __future__ import annotations
 
 import numbers
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -27,7 +34,10 @@ class VectorEnv:
         config: a config object of that scenario, or a dict of overrides of its defaults.
         seed: seeds the env's ``numpy.random.Generator`` (all resets and mutation draws):
             ``None``, an integer >= 0 (numpy integers too), a sequence of them or a numpy
-            ``SeedSequence``, ``BitGenerator`` or ``Generator``.
+            ``SeedSequence``, ``BitGenerator`` or ``Generator``. With ``streams > 1``: a list
+            of ``streams`` such seeds, one per world block (or None: unseeded blocks).
+        streams: number of independent random streams ``S``; ``n_worlds`` must be a
+            multiple of it (worlds ``[k W/S, (k + 1) W/S)`` draw from ``rngs[k]``).
     """
 
     def __init__(
@@ -36,9 +46,15 @@ class VectorEnv:
         n_worlds: int = 1,
         config: Any = None,
         seed: int | None = None,
+        streams: int = 1,
     ) -> None:
         if not is_int(n_worlds) or n_worlds < 1:
             raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
+        if not is_int(streams) or streams < 1 or n_worlds % streams:
+            raise ValueError(
+                f"streams must be an integer >= 1 that divides n_worlds ({n_worlds}), "
+                f"got {streams!r}"
+            )
         if config is None or isinstance(config, dict):
             config = make_config(scenario, config)
         elif getattr(config, "scenario", None) != scenario:
@@ -54,18 +70,46 @@ class VectorEnv:
         self.action_dims = list(self.scene.action_dims)
         self.continuous = bool(config.continuous_actions)
         self.max_cycles = self.scene.max_cycles
-        self.rng = _generator(seed)
+        self.streams = int(streams)
+        self.rngs: list[np.random.Generator] = []
+        self.seed(seed)
         self.state: WorldState | None = None
 
     # ------------------------------------------------------------------------------
-    def seed(self, seed: int | None) -> None:
-        self.rng = _generator(seed)
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator of a single-stream env."""
+        if self.streams != 1:
+            raise AttributeError(f"this env has {self.streams} random streams: use env.rngs")
+        return self.rngs[0]
 
-    def reset(self, seed: int | None = None) -> list[np.ndarray]:
+    @rng.setter
+    def rng(self, generator: np.random.Generator) -> None:
+        if self.streams != 1:
+            raise AttributeError(f"this env has {self.streams} random streams: set env.rngs")
+        self.rngs = [generator]
+
+    def seed(self, seed: Any) -> None:
+        if self.streams == 1:
+            self.rngs = [_generator(seed)]
+            return
+        seeds = [None] * self.streams if seed is None else seed
+        if not isinstance(seeds, list | tuple) or len(seeds) != self.streams:
+            raise ValueError(
+                f"seed of an env with {self.streams} streams must be None or a list of "
+                f"{self.streams} seeds, got {seed!r}"
+            )
+        self.rngs = [_generator(s) for s in seeds]
+
+    def reset(self, seed: Any = None) -> list[np.ndarray]:
         """New episodes in every world; returns one ``[W, obs_dim_i]`` float32 array per agent."""
         if seed is not None:
             self.seed(seed)
-        self.state = self.scene.reset(self.rng, self.n_worlds)
+        if self.streams == 1:
+            self.state = self.scene.reset(self.rngs[0], self.n_worlds)
+        else:
+            block = self.n_worlds // self.streams
+            self.state = _joined([self.scene.reset(g, block) for g in self.rngs])
         return self.scene.observe(self.state)
 
     def set_state(self, state: WorldState) -> list[np.ndarray]:
@@ -121,7 +165,8 @@ class VectorEnv:
         if scene.dim_c:
             scene.apply_comm(state, per_agent)
         state.t += 1
-        rewards, infos = scene.evaluate(state, self.rng)
+        rng = self.rngs[0] if self.streams == 1 else _Blocks(self.rngs, self.n_worlds)
+        rewards, infos = scene.evaluate(state, rng)
         obs = scene.observe(state, infos.get("in_area"))
         shape = (self.n_worlds, self.n_agents)
         terminated = np.zeros(shape, dtype=bool)
@@ -229,6 +274,32 @@ class VectorEnv:
             raise ValueError(
                 f"state.t must be an integer in [0, max_cycles] = [0, {self.max_cycles}], got {t!r}"
             )
+
+
+class _Blocks:
+    """The draws of a step (``scene.evaluate``: mutation sizes) split by world block: each
+    block's rows from its own generator, as that block's own env would draw them. Only
+    draws with a leading world axis are possible; any other shape is refused, not split."""
+
+    def __init__(self, rngs: list[np.random.Generator], n_worlds: int) -> None:
+        self.rngs, self.n_worlds = rngs, n_worlds
+
+    def uniform(self, low=0.0, high=1.0, size=None) -> np.ndarray:
+        size = tuple(np.atleast_1d(size)) if size is not None else ()
+        if not size or size[0] != self.n_worlds:
+            raise ValueError(f"a draw of shape {size} has no world axis of {self.n_worlds}")
+        block = (self.n_worlds // len(self.rngs), *size[1:])
+        return np.concatenate([g.uniform(low, high, block) for g in self.rngs])
+
+
+def _joined(states: list[WorldState]) -> WorldState:
+    """World blocks' states as one state (worlds in block order)."""
+    arrays = {
+        f.name: np.concatenate([getattr(s, f.name) for s in states])
+        for f in fields(WorldState)
+        if f.name != "t"
+    }
+    return WorldState(**arrays, t=states[0].t)
 
 
 def is_int(value: Any) -> bool:

@@ -105,6 +105,9 @@ def launcher(p) -> None:
     )
     p.add_argument("--address", default=None,
                    help="Ray cluster to join (auto or HOST:PORT); default: a new one")  # fmt: skip
+    p.add_argument("--no-lockstep", action="store_true",
+                   help="one process per run (default: the seeds of a config train in "
+                        "lockstep in one process, each with its single run's bits)")  # fmt: skip
 
 
 def training(p) -> None:

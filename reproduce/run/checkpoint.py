@@ -73,9 +73,12 @@ class RunState:
     """The code, versions and hardware of the process that started the run."""
     resumes: int = 0
     """Sittings after the first."""
+    lockstep_seeds: list = field(default_factory=list)
+    """Per sitting, how many seeds trained in its process (``train_group``), this one last."""
 
-    def checkpoint(self, folder: Path, agent, env) -> None:
-        """``resume.pt``: this state, the learner (with its replay) and the env's RNG."""
+    def checkpoint(self, folder: Path, agent, env_rng) -> None:
+        """``resume.pt``: this state, the learner (with its replay) and the run's env stream
+        (a ``numpy.random.Generator``: what its next resets and mutation draws come from)."""
         require_folder(folder)
         save_torch(
             Path(folder) / "resume.pt",
@@ -83,7 +86,7 @@ class RunState:
                 "provenance": json.loads(json.dumps(self.provenance)),  # plain str, not
                 # torch's TorchVersion (a str subclass weights_only=True would refuse)
                 "agent": agent.state_dict(),
-                "env_rng": env.rng.bit_generator.state,
+                "env_rng": env_rng.bit_generator.state,
                 # a tensor, not an ndarray: resume.pt loads with weights_only=True
                 "returns": torch.from_numpy(np.asarray(self.returns, dtype=np.float64)),
                 "learn": self.learn,
@@ -91,17 +94,19 @@ class RunState:
                 "episode": self.episode,
                 "wall_s": self.wall_s,
                 "resumes": self.resumes,
+                "lockstep_seeds": self.lockstep_seeds,
             },
         )
 
     @classmethod
-    def resume(cls, folder: Path, agent, env, n_columns: int) -> RunState:
-        """Load ``resume.pt`` into ``agent`` and ``env`` and return the state, one sitting
-        later. Learn rows of a checkpoint from before the per-team columns are padded to
-        ``n_columns`` with NaN (those rounds have no per-team values)."""
+    def resume(cls, folder: Path, agent, env_rng, n_columns: int) -> RunState:
+        """Load ``resume.pt`` into ``agent`` and the generator ``env_rng`` and return the
+        state, one sitting later. Learn rows of a checkpoint from before the per-team
+        columns are padded to ``n_columns`` with NaN (those rounds have no per-team
+        values)."""
         ck = load_checkpoint(Path(folder) / "resume.pt", agent.device)
         agent.load_state_dict(ck["agent"])
-        env.rng.bit_generator.state = ck["env_rng"]
+        env_rng.bit_generator.state = ck["env_rng"]
         learn = [r + [float("nan")] * (n_columns - len(r)) for r in ck["learn"]]
         provenance = ck["provenance"]
         # each sitting's CPU kernels: a run resumed on another kind mixes two numerics
@@ -116,4 +121,5 @@ class RunState:
             wall_s=ck["wall_s"],
             provenance=provenance,
             resumes=ck.get("resumes", 0) + 1,
+            lockstep_seeds=list(ck.get("lockstep_seeds", [])),
         )

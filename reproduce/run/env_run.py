@@ -42,7 +42,7 @@ from .any_env import SPEC, ParallelVectorEnv, load_factory
 from .config import Overridable, quick
 from .evaluate import EVAL_SEED_OFFSET
 from .loop import env_actions
-from .train import prepare, provenance, run_loop
+from .train import prepare, provenance, run_loop, seat
 
 
 @dataclass(frozen=True, config=CONFIG)
@@ -195,9 +195,8 @@ def train(
         def new_prov(device: str) -> dict:
             return {**provenance(device), **_package(cfg)}
 
-        run_loop(
-            cfg, env, results, status, curves, evaluate, progress, stop_after, started, new_prov
-        )
+        one = seat(cfg, folder, status, env.obs_dims, env.action_dims, env.rng, new_prov)
+        run_loop([one], env, results, curves, evaluate, progress, stop_after, started)
     return folder
 
 

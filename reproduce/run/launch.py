@@ -12,8 +12,9 @@ from pathlib import Path
 from ..store.lock import RunBusy
 from ..store.runfolder import folder_state, read_manifest, run_folder
 from . import cost
+from .config import ExperimentConfig
 from .process import check_device
-from .worker import call, pool_worker_init
+from .worker import call_group, pool_worker_init
 
 
 def check_results(path: Path) -> None:
@@ -32,11 +33,14 @@ def run_all(
     label: str = "protocol",
     launcher: str = "local",
     address: str | None = None,
+    lockstep: bool = True,
 ) -> int:
     """Train every run of ``plan`` not yet finished: ``jobs`` local processes at a time, or
-    one Ray task per run (``launcher="ray"``, ``reproduce/run/launch_ray.py``). A plan item is
-    a config (trained under ``results``) or a ``(config, results_root)`` pair. A run that
-    another driver is training (its folder's lock is held) is skipped, not failed."""
+    one Ray task per process's work (``launcher="ray"``, ``reproduce/run/launch_ray.py``).
+    With ``lockstep`` the seeds of one config train in one process (``lockstep_groups``),
+    else one process per run. A plan item is a config (trained under ``results``) or a
+    ``(config, results_root)`` pair. A run that another driver is training (its folder's
+    lock is held) is skipped, not failed."""
     from .train import prepare
 
     if address and launcher != "ray":
@@ -58,27 +62,61 @@ def run_all(
     if launcher == "local":  # under Ray the cluster's size decides, not this machine's
         print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
     progress = Progress(label, len(todo))
+    groups = lockstep_groups(todo, jobs if launcher == "local" else len(todo), lockstep)
     if launcher == "ray":
         from .launch_ray import run_ray
 
-        run_ray(todo, progress, address)
+        run_ray(groups, progress, address)
     elif jobs == 1:
-        progress.started()
-        for cfg, root in todo:
-            progress.finished(cfg, root, call(cfg, root, True))
+        for group in groups:
+            progress.started(len(group))
+            cfgs, root = [c for c, _ in group], group[0][1]
+            for cfg, error in zip(cfgs, call_group(cfgs, root, True), strict=True):
+                progress.finished(cfg, root, error)
     else:
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
                                  initializer=pool_worker_init) as pool:  # fmt: skip
-            futures = {pool.submit(call, c, r, False): (c, r) for c, r in todo}
-            progress.started(min(jobs, len(todo)))
+            futures = {
+                pool.submit(call_group, [c for c, _ in g], g[0][1], False): g for g in groups
+            }
+            progress.started(sum(len(g) for g in groups[:jobs]))
             try:
                 for fut in as_completed(futures):
-                    progress.finished(*futures[fut], fut.result())
+                    for (cfg, root), error in zip(futures[fut], fut.result(), strict=True):
+                        progress.finished(cfg, root, error)
             except KeyboardInterrupt:
                 stop_pool(pool)
                 progress.bar.close()
                 raise
     return progress.close()
+
+
+MAX_LOCKSTEP = 10
+"""Most seeds in one process: each holds its replay memory (about 250 MB at the paper's
+1e5 transitions), and the protocol's 10 seeds of a config fit."""
+
+
+def lockstep_groups(todo: list, slots: int, lockstep: bool = True) -> list[list]:
+    """The ``(config, root)`` pairs of ``todo`` as the work of one process each: the seeds
+    of one config (same root, configs equal but for the seed) together, in plan order, at
+    most ``MAX_LOCKSTEP`` a group; a group is halved while there are fewer groups than
+    ``slots`` so that every process slot gets work. ``lockstep=False``: one run a group."""
+    if not lockstep:
+        return [[item] for item in todo]
+    by_key: dict = {}
+    for cfg, root in todo:
+        # --env runs train one a process (train_group trains the paper scenes)
+        paper = isinstance(cfg, ExperimentConfig)
+        shared = cfg.with_overrides({"seed": 0}).hash() if paper else id(cfg)
+        by_key.setdefault((str(root), shared), []).append((cfg, root))
+    groups = []
+    for members in by_key.values():
+        groups += [members[i : i + MAX_LOCKSTEP] for i in range(0, len(members), MAX_LOCKSTEP)]
+    while len(groups) < slots and max(len(g) for g in groups) > 1:
+        big = max(range(len(groups)), key=lambda i: len(groups[i]))
+        g = groups.pop(big)
+        groups[big:big] = [g[: len(g) // 2], g[len(g) // 2 :]]
+    return groups
 
 
 class Progress:

@@ -19,10 +19,10 @@ MAX_RETRIES = 3
 reported, not retried)."""
 
 
-def _train_task(cfg, root: str) -> Exception | None:
-    from .worker import call
+def _train_task(cfgs: list, root: str) -> list:
+    from .worker import call_group
 
-    return call(cfg, Path(root), False)
+    return call_group(cfgs, Path(root), False)
 
 
 def _init(address: str | None) -> None:
@@ -49,33 +49,37 @@ def _init(address: str | None) -> None:
     ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
 
 
-def run_ray(todo: list, progress, address: str | None = None) -> None:
-    """Submit every ``(config, results_root)`` of ``todo`` as a task; report each as it
-    finishes through ``progress`` (``launch.Progress``)."""
+def run_ray(groups: list, progress, address: str | None = None) -> None:
+    """Submit every group of ``(config, results_root)`` pairs (``launch.lockstep_groups``:
+    one run, or the seeds of one config in lockstep) as a task; report each run as its
+    task finishes through ``progress`` (``launch.Progress``)."""
     import ray
 
     _init(address)
     resources = ray.cluster_resources()
     task = ray.remote(_train_task)
     pending = {}
-    gpu = todo[0][0].maddpg.device.startswith("cuda")
-    if gpu and todo[0][0].maddpg.device != "cuda":
+    device = groups[0][0][0].maddpg.device
+    gpu = device.startswith("cuda")
+    if gpu and device != "cuda":
         raise ValueError(
-            f"--device {todo[0][0].maddpg.device}: under Ray use --device cuda; each task "
-            "gets one GPU and sees it as cuda"
+            f"--device {device}: under Ray use --device cuda; each task gets one GPU and sees "
+            "it as cuda"
         )
     slots = int(resources.get("GPU" if gpu else "CPU", 1))
-    for cfg, root in todo:
+    for group in groups:
         opts = {"num_cpus": 1, "num_gpus": 1 if gpu else 0, "max_retries": MAX_RETRIES}
-        ref = task.options(**opts).remote(cfg, str(Path(root).resolve()))
-        pending[ref] = (cfg, root)
-    progress.started(min(max(1, slots), len(todo)))
+        cfgs, root = [c for c, _ in group], group[0][1]
+        ref = task.options(**opts).remote(cfgs, str(Path(root).resolve()))
+        pending[ref] = group
+    progress.started(sum(len(g) for g in groups[: max(1, slots)]))
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
         for ref in ready:
-            cfg, root = pending.pop(ref)
+            group = pending.pop(ref)
             try:
-                error = ray.get(ref)
+                errors = ray.get(ref)
             except Exception as err:  # noqa: BLE001 (the worker died more than MAX_RETRIES times)
-                error = RuntimeError(f"{type(err).__name__}: {err}")
-            progress.finished(cfg, root, error)
+                errors = [RuntimeError(f"{type(err).__name__}: {err}")] * len(group)
+            for (cfg, root), error in zip(group, errors, strict=True):
+                progress.finished(cfg, root, error)

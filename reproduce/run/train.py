@@ -13,6 +13,8 @@ import os
 import platform
 import sys
 import time
+from contextlib import ExitStack
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -22,11 +24,12 @@ import torch
 from tqdm import tqdm
 
 from agents import MultiAgent
+from agents.lockstep import Lockstep
 from paper_env import VectorEnv
 
 from ..store.atomic import atomic_save_npz, atomic_write_json
 from ..store.identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, cpu_model
-from ..store.lock import require_folder, run_lock
+from ..store.lock import RunBusy, require_folder, run_lock
 from ..store.manifest_paths import relative_command
 from ..store.runfolder import (
     TEAMS,
@@ -77,86 +80,170 @@ def train(
     ``stop_after`` ends the process-equivalent of an interrupt after that many episodes of
     this call (tests use it to prove that resuming gives the same result).
     """
-    folder = run_folder(results, cfg)
-    if prepare(folder, cfg, create=False) == "finished":  # also refuses another config
-        return folder
-    with run_lock(folder):  # RunBusy if another process is training this run
-        status = prepare(folder, cfg)
-        if status == "finished":  # finished by another process while this one waited
-            return folder
-        started = time.time()
-        env = VectorEnv(cfg.experiment, n_worlds=cfg.n_worlds, config=cfg.scene_config())
-        env.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
-        red = getattr(cfg.scene_config(), "eq11_targets", "all") == "red"  # D28
-        curves = tensorboard_log.d21_members(env.agent_names, teams_of(env.agent_names), red)
-        run_loop(cfg, env, results, status, curves, _evaluate, progress, stop_after, started)
+    folder, outcome = train_group([cfg], results, progress, stop_after)[0]
+    if outcome is not None:
+        raise outcome
     return folder
 
 
-def run_loop(
-    cfg, env, results, status, curves, evaluate_fn, progress, stop_after, started, new_prov=None
-) -> None:
+def train_group(
+    cfgs: list[ExperimentConfig],
+    results: Path,
+    progress: bool = True,
+    stop_after: int | None = None,
+) -> list[tuple[Path, Exception | None]]:
+    """Train (or resume, or skip) the runs of S seeds of one config in one process, in
+    lockstep (``agents/lockstep.py``): their worlds stepped as one env with a random stream
+    per seed, their acting as one pass, each seed's learner, memory and files its own, so
+    each run folder gets the bytes that ``train`` of that seed alone writes
+    (``tests/test_lockstep.py``). Seeds resumed at different episodes train in one lockstep
+    batch per episode. Returns ``(folder, None)`` per config, or ``(folder, RunBusy)`` where
+    another process holds the run (the others train)."""
+    if len({c.with_overrides({"seed": 0}).hash() for c in cfgs}) != 1:
+        raise ValueError("train_group: the configs must differ in their seed only")
+    if len({c.seed for c in cfgs}) != len(cfgs):
+        raise ValueError("train_group: a seed is given twice")
+    out = {c.seed: (run_folder(results, c), None) for c in cfgs}
+    todo = [c for c in cfgs if prepare(run_folder(results, c), c, create=False) != "finished"]
+    with ExitStack() as held:
+        ready = []
+        for cfg in todo:
+            folder = run_folder(results, cfg)
+            try:
+                held.enter_context(run_lock(folder))  # RunBusy if another process trains it
+            except RunBusy as busy:
+                out[cfg.seed] = (folder, busy)
+                continue
+            status = prepare(folder, cfg)
+            if status != "finished":  # not finished by another process while this one waited
+                ready.append((cfg, status))
+        started = time.time()
+        base = cfgs[0]
+        env = VectorEnv(base.experiment, config=base.scene_config())  # the scene's sizes
+        seats = [
+            seat(cfg, run_folder(results, cfg), status, env.obs_dims, env.action_dims,
+                 np.random.default_rng(np.random.SeedSequence([cfg.seed, 1])))
+            for cfg, status in ready
+        ]  # fmt: skip
+        red = getattr(base.scene_config(), "eq11_targets", "all") == "red"  # D28
+        curves = tensorboard_log.d21_members(env.agent_names, teams_of(env.agent_names), red)
+        for n, episode in enumerate(sorted({s.state.episode for s in seats})):
+            batch = [s for s in seats if s.state.episode == episode]
+            started = started if n == 0 else time.time()
+            env = VectorEnv(base.experiment, n_worlds=base.n_worlds * len(batch),
+                            config=base.scene_config(), streams=len(batch))  # fmt: skip
+            env.rngs = [s.rng for s in batch]
+            run_loop(batch, env, results, curves, _evaluate, progress, stop_after, started)
+    return [out[c.seed] for c in cfgs]
+
+
+@dataclass
+class Seat:
+    """One run of a lockstep batch: its config, folder, learner, state and env stream."""
+
+    cfg: ExperimentConfig
+    folder: Path
+    agent: MultiAgent
+    state: RunState
+    rng: np.random.Generator
+
+
+def seat(cfg, folder, status, obs_dims, act_dims, rng, new_prov=None) -> Seat:
+    """A run's learner and state, new or (``status`` ``resume``) from its checkpoint, which
+    also restores ``rng``. ``new_prov(device)``: what a new run's manifest records of the
+    code starting it (``provenance`` where None)."""
+    agent = make_agent(cfg, obs_dims, act_dims)
+    if status == "resume":
+        state = RunState.resume(folder, agent, rng, len(LEARN_COLUMNS))
+    else:
+        state = RunState(provenance=(new_prov or provenance)(str(agent.device)))
+    return Seat(cfg, folder, agent, state, rng)
+
+
+def run_loop(seats, env, results, curves, evaluate_fn, progress, stop_after, started) -> None:
     """Table 2's loop, one episode of every world at a time (the paper scenes' runs and
-    ``--env`` runs alike), from the first episode or (``status`` ``resume``) the last
-    checkpoint: returns, learn rows, the mid-training policy, periodic evaluations,
-    checkpoints, TensorBoard (``curves``: ``open_board``'s); then the final evaluation and
-    the run's files (``finish_run``), unless ``stop_after`` interrupted it (checkpointed).
-    ``new_prov(device)``: what a new run's manifest records of the code starting it
-    (``provenance`` where None)."""
-    folder = run_folder(results, cfg)
-    agent = make_agent(cfg, env.obs_dims, env.action_dims)
+    ``--env`` runs alike), for the runs ``seats`` (S >= 1, all at the same episode; seat k
+    owns the k-th block of ``env``'s worlds) from their first episode or last checkpoint:
+    returns, learn rows, the mid-training policy, periodic evaluations, checkpoints,
+    TensorBoard (``curves``: ``open_board``'s); then the final evaluation and each run's
+    files (``finish_run``), unless ``stop_after`` interrupted it (checkpointed)."""
+    group = Lockstep([s.agent for s in seats])
+    cfg, w = seats[0].cfg, seats[0].cfg.n_worlds  # the seats differ in their seed only
     teams = teams_of(env.agent_names)
     team_rows = [
         torch.tensor([i for i, t in enumerate(teams) if t == team], dtype=torch.long)
         for team in TEAMS
     ]
-    if status == "resume":
-        state = RunState.resume(folder, agent, env, len(LEARN_COLUMNS))
-    else:
-        state = RunState(provenance=(new_prov or provenance)(str(agent.device)))
-    board = tensorboard_log.open_board(results, folder, curves, cfg.window, LEARN_COLUMNS, state)
-    bar = _bar(cfg, state.episode, progress)
-    lines = _Lines(cfg, state.episode, quiet=bar is not None and not bar.disable)
-    wall_before, done_this_call = state.wall_s, 0
+    for s in seats:
+        s.state.lockstep_seeds.append(len(seats))
+    boards = [
+        tensorboard_log.open_board(results, s.folder, curves, cfg.window, LEARN_COLUMNS, s.state)
+        for s in seats
+    ]
+    label = _label(seats)
+    first = seats[0].state.episode
+    bar = _bar(cfg, label, first, progress)
+    lines = _Lines(cfg, label, first, quiet=bar is not None and not bar.disable)
+    walls_before, done_this_call = [s.state.wall_s for s in seats], 0
 
-    def wall() -> float:
-        return wall_before + time.time() - started
+    def wall(k: int) -> float:
+        """Seat k's share of this process's time: S seeds in lockstep share it evenly."""
+        return walls_before[k] + (time.time() - started) / len(seats)
 
-    while state.episode < cfg.episodes:
-        episode = state.episode
+    while seats[0].state.episode < cfg.episodes:
+        episode = seats[0].state.episode
 
         def log(stats, episode=episode) -> None:
-            state.learn.append(_learn_row(episode, stats, team_rows))
+            for s, st in zip(seats, stats, strict=True):
+                if st is not None:
+                    s.state.learn.append(_learn_row(episode, st, team_rows))
 
-        state.returns.extend(run_episode(agent, env, log))
-        state.episode += cfg.n_worlds
-        done_this_call += cfg.n_worlds
-        if bar is not None:
-            bar.update(cfg.n_worlds)
-        lines.update(state.episode)
-        board.update(state, wall)
-        before, after, unfinished = episode, state.episode, state.episode < cfg.episodes
-        if before < half_way(cfg) <= after:  # once: the final episode is a multiple of it too
-            _save_policy(agent, folder / "policy_mid.pt")
-        if _crossed(before, after, cfg.eval_every) and unfinished:
-            state.evals.append({"episode": after, **evaluate_fn(agent, cfg, cfg.eval_episodes)})
-            board.evaluation(after, state.evals[-1])
+        returns = run_episode(group, env, log)
+        done_this_call += w
+        before, after = episode, episode + w
+        unfinished = after < cfg.episodes
         interrupted = stop_after is not None and done_this_call >= stop_after and unfinished
-        if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
-            state.wall_s = wall()
-            state.checkpoint(folder, agent, env)
+        for k, (s, board) in enumerate(zip(seats, boards, strict=True)):
+            s.state.returns.extend(returns[k * w : (k + 1) * w])
+            s.state.episode = after
+            board.update(s.state, lambda k=k: wall(k))
+            if before < half_way(cfg) <= after:  # once: the final episode is a multiple too
+                _save_policy(s.agent, s.folder / "policy_mid.pt")
+            if _crossed(before, after, cfg.eval_every) and unfinished:
+                periodic = evaluate_fn(s.agent, s.cfg, cfg.eval_episodes)
+                s.state.evals.append({"episode": after, **periodic})
+                board.evaluation(after, s.state.evals[-1])
+            if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
+                s.state.wall_s = wall(k)
+                s.state.checkpoint(s.folder, s.agent, s.rng)
+        if bar is not None:
+            bar.update(w)
+        lines.update(after)
         if interrupted:
             if bar is not None:
                 bar.close()
-            board.close()
+            for board in boards:
+                board.close()
             return
     if bar is not None:
         bar.close()
-    final = evaluate_fn(agent, cfg, cfg.final_scenes)
-    state.wall_s = wall()
-    board.evaluation(cfg.episodes, final, final=True)
-    board.close()
-    finish_run(folder, cfg, agent, env, state, final)
+    for k, (s, board) in enumerate(zip(seats, boards, strict=True)):
+        final = evaluate_fn(s.agent, s.cfg, cfg.final_scenes)
+        s.state.wall_s = wall(k)
+        board.evaluation(cfg.episodes, final, final=True)
+        board.close()
+        finish_run(s.folder, s.cfg, s.agent, env, s.state, final)
+
+
+def _label(seats) -> str:
+    """``prediction/maddpg/seed0``, or ``.../seeds 0-9`` (``.../seeds 0,3``) for a batch."""
+    cfg, seeds = seats[0].cfg, [s.cfg.seed for s in seats]
+    if len(seeds) == 1:
+        return f"{cfg.experiment}/{cfg.method}/seed{seeds[0]}"
+    span = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+    return f"{cfg.experiment}/{cfg.method}/seeds " + (
+        f"{seeds[0]}-{seeds[-1]}" if span else ",".join(map(str, seeds))
+    )
 
 
 # ----------------------------------------------------------------------------------
@@ -173,8 +260,8 @@ class _Lines:
     """Plain progress lines (run, episode, ETA) every tenth of the run, where no terminal
     shows a bar: ``--jobs`` workers, Docker logs, ``make run > log``."""
 
-    def __init__(self, cfg: ExperimentConfig, start: int, quiet: bool) -> None:
-        self.label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
+    def __init__(self, cfg: ExperimentConfig, label: str, start: int, quiet: bool) -> None:
+        self.label = label
         self.total, self.start, self.quiet = cfg.episodes, start, quiet
         self.step = max(1, cfg.episodes // 10)
         self.next = (start // self.step + 1) * self.step
@@ -190,10 +277,9 @@ class _Lines:
               f"{rate:.0f} episodes/s, ETA {eta / 60:.1f} min", flush=True)  # fmt: skip
 
 
-def _bar(cfg: ExperimentConfig, start: int, progress: bool):
+def _bar(cfg: ExperimentConfig, label: str, start: int, progress: bool):
     if not progress:
         return None
-    label = f"{cfg.experiment}/{cfg.method}/seed{cfg.seed}"
     # disable=None: no bar when the output is not a terminal (CI logs, --jobs workers)
     return tqdm(total=cfg.episodes, initial=start, desc=label, unit="ep", leave=False, disable=None)
 
@@ -261,7 +347,7 @@ def finish_run(folder, cfg, agent, env, state: RunState, final: dict) -> None:
     save_torch(folder / "checkpoint_final.pt", full)
     atomic_write_json(
         folder / "manifest.json",
-        manifest(cfg, state.wall_s, agent, state.provenance, state.resumes),
+        manifest(cfg, state.wall_s, agent, state.provenance, state.resumes, state.lockstep_seeds),
     )
     resume = folder / "resume.pt"
     if resume.exists():
@@ -269,11 +355,18 @@ def finish_run(folder, cfg, agent, env, state: RunState, final: dict) -> None:
 
 
 def manifest(
-    cfg: ExperimentConfig, wall_s: float, agent: MultiAgent, prov: dict, resumes: int = 0
+    cfg: ExperimentConfig,
+    wall_s: float,
+    agent: MultiAgent,
+    prov: dict,
+    resumes: int = 0,
+    lockstep: list | None = None,
 ) -> dict:
     """``prov`` is the provenance at the run's start; a run resumed under other code says so.
     ``wall_time_s`` sums the sittings up to each one's last checkpoint (work redone after an
-    interruption is not counted); ``resumes`` counts the sittings after the first."""
+    interruption is not counted), of each sitting the run's share where S seeds trained in
+    lockstep in one process (its wall time / S: what the run cost a core); ``resumes``
+    counts the sittings after the first; ``lockstep_seeds`` is S of each sitting."""
     finished_with = provenance(str(agent.device))
     started = {k: v for k, v in prov.items() if k not in ("utc", "resumed_cpu_capabilities")}
     resumed = prov.get("resumed_cpu_capabilities", [])
@@ -297,6 +390,7 @@ def manifest(
         "started_utc": prov.get("utc"),
         "finished_utc": finished_with["utc"],
         "resumes": resumes,
+        "lockstep_seeds": list(lockstep or [1]),
         "cpu_capabilities": caps,  # the first sitting's, then each resumed one's
         "cpu_capability_changed": len(known) > 1,  # flagged in runs.csv too
     }

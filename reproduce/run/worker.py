@@ -33,6 +33,22 @@ def call(cfg, root, progress: bool):
         return RuntimeError(f"{type(err).__name__}: {err}")
 
 
+def call_group(cfgs: list, root, progress: bool) -> list:
+    """``call`` for the seeds of one config trained in lockstep (``train.train_group``):
+    one outcome per config, in order (None, or the run's ``RunBusy`` / error). Runs that
+    cannot share a process (``--env`` runs, or one config) go through ``call``."""
+    if len(cfgs) == 1 or not isinstance(cfgs[0], ExperimentConfig):
+        return [call(cfg, root, progress) for cfg in cfgs]
+    try:
+        check_device(cfgs[0])
+        init_worker()
+        from .train import train_group
+
+        return [err for _, err in train_group(cfgs, Path(root), progress=progress)]
+    except Exception as err:  # noqa: BLE001 (as call: every run of the group reports it)
+        return [RuntimeError(f"{type(err).__name__}: {err}")] * len(cfgs)
+
+
 def pool_worker_init() -> None:
     """A process-pool worker's set-up: ``init_worker``, and Ctrl-C left to the driver.
     ``concurrent.futures`` hands a worker's KeyboardInterrupt back as the task's result

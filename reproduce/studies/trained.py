@@ -35,4 +35,5 @@ def handle_study(args, plan, table, allowed: tuple[str, ...], only_field: str) -
     runs = plan.plan(args.results, **kwargs)
     if args.step == "status":
         return status(runs, args.results)
-    return run_all(runs, args.results, args.jobs, args.command, args.launcher, args.address)
+    return run_all(runs, args.results, args.jobs, args.command, args.launcher, args.address,
+                   not args.no_lockstep)  # fmt: skip

@@ -28,6 +28,8 @@ def add_train(sub):
                         "keyword arguments (<results>/env_runs/)")  # fmt: skip
     p.add_argument("--method", choices=METHODS, required=True, help="maddpg or mptnce")
     p.add_argument("--seed", type=cli_args.non_negative, default=0, help="run seed (default 0)")
+    cli_args.seeds(p, "instead of --seed: several seeds, e.g. 0-9, trained in lockstep in "
+                      "this process (each with the bits of its single run)")  # fmt: skip
     cli_args.training(p)
     return p
 
@@ -100,9 +102,18 @@ def handle_train(args) -> int:
     else:
         from .plan import resolve
     spec = args.env or args.experiment
-    print(worker.train_one(resolve(spec, args.method, args.seed, args.quick, overrides),
-                           args.results))  # fmt: skip
-    return 0
+    if args.seeds is None:
+        print(worker.train_one(resolve(spec, args.method, args.seed, args.quick, overrides),
+                               args.results))  # fmt: skip
+        return 0
+    from ...store.runfolder import run_folder
+
+    cfgs = [resolve(spec, args.method, s, args.quick, overrides) for s in args.seeds]
+    failed = 0
+    for cfg, error in zip(cfgs, worker.call_group(cfgs, args.results, True), strict=True):
+        print(run_folder(args.results, cfg) if error is None else f"seed {cfg.seed}: {error}")
+        failed += error is not None
+    return 1 if failed else 0
 
 
 def _plan(args) -> list:
@@ -139,7 +150,8 @@ def handle_all(args) -> int:
 
     return run_all(_plan(args), args.results, args.jobs,
                    label="protocol" if args.env is None else "env runs",
-                   launcher=args.launcher, address=args.address)  # fmt: skip
+                   launcher=args.launcher, address=args.address,
+                   lockstep=not args.no_lockstep)  # fmt: skip
 
 
 def handle_status(args) -> int:
