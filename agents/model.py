@@ -27,6 +27,7 @@ from collections.abc import Iterator, Sequence
 import torch
 from torch import Tensor, nn
 
+from agents import kernels
 from agents.layout import AgentLayout
 
 
@@ -37,7 +38,7 @@ def mlp_forward(params: Sequence[Tensor], x: Tensor) -> Tensor:
     """
     h = torch.baddbmm(params[1].unsqueeze(1), x, params[0]).relu_()
     h = torch.baddbmm(params[3].unsqueeze(1), h, params[2]).relu_()
-    return torch.baddbmm(params[5].unsqueeze(1), h, params[4])
+    return kernels.head(params[5].unsqueeze(1), h, params[4])
 
 
 def mlp_head(params: Sequence[Tensor], pre1: Tensor) -> Tensor:
@@ -47,7 +48,7 @@ def mlp_head(params: Sequence[Tensor], pre1: Tensor) -> Tensor:
     """
     h = torch.relu(pre1)  # not in place: callers reuse pre1
     h = torch.baddbmm(params[3].unsqueeze(1), h, params[2]).relu_()
-    return torch.baddbmm(params[5].unsqueeze(1), h, params[4])
+    return kernels.head(params[5].unsqueeze(1), h, params[4])
 
 
 def mlp_forward_nograd(params: Sequence[Tensor], x: Tensor) -> Tensor:
@@ -61,6 +62,8 @@ def mlp_head_nograd(params: Sequence[Tensor], pre1: Tensor, relu_done: bool = Fa
     """``mlp_head`` without autograd, in place where the input is not shared."""
     h = pre1 if relu_done else torch.relu(pre1)
     h = torch.bmm(h, params[2]).add_(params[3].unsqueeze(1)).relu_()
+    if kernels.mode() == "fast":
+        return kernels.head(params[5].unsqueeze(1), h, params[4])
     return torch.bmm(h, params[4]).add_(params[5].unsqueeze(1))
 
 

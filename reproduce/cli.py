@@ -27,6 +27,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -45,6 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     from .run.tensorboard_log import setting
 
     args = build_parser().parse_args(argv)
+    if getattr(args, "kernels", None):  # read by every process of the run, workers included
+        os.environ["REPRODUCE_KERNELS"] = args.kernels
     try:
         with setting(False if getattr(args, "no_tensorboard", False) else None):
             return args.handle(args)
@@ -71,6 +74,7 @@ def main_all(argv: list[str] | None = None) -> int:
     cli_args.seeds(parser)
     cli_args.sets(parser, "override a config field of every run, e.g. env.arena=open")
     parser.add_argument("--device", default=None, help="torch device: cpu or cuda")
+    cli_args.kernels(parser)
     parser.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard event files")
     parser.add_argument("--against", type=Path, default=None, metavar="COMMITTED",
                         help="end with compare-rerun of --results against this committed "
@@ -86,6 +90,7 @@ def main_all(argv: list[str] | None = None) -> int:
     seeds = [] if args.seeds is None else ["--seeds", ",".join(map(str, args.seeds))]
     extra = [x for item in args.set for x in ("--set", item)]
     extra += ["--device", args.device] if args.device else []
+    extra += ["--kernels", args.kernels] if args.kernels else []
     extra += ["--no-tensorboard"] if args.no_tensorboard else []
     extra += ["--launcher", args.launcher] + (["--address", args.address] if args.address else [])
     extra += ["--no-lockstep"] if args.no_lockstep else []

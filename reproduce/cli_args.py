@@ -116,8 +116,16 @@ def training(p) -> None:
     p.add_argument("--quick", action="store_true", help="minutes-long shrunken protocol")
     sets(p, "override a config field, e.g. mptnce.alpha=0.5")
     p.add_argument("--device", default=None, help="torch device: cpu or cuda")
+    kernels(p)
     p.add_argument("--no-tensorboard", action="store_true",
                    help="write no TensorBoard event files (<results>/tb/)")  # fmt: skip
+
+
+def kernels(p) -> None:
+    p.add_argument("--kernels", choices=("exact", "fast"), default=None,
+                   help="exact (default: the committed runs' bits) or fast (thin products "
+                        "transposed: last bits differ; agents/kernels.py); recorded in "
+                        "the manifest, not the config hash")  # fmt: skip
 
 
 FLAGGED = {"experiment": "--experiment", "method": "--method", "seed": "--seed",

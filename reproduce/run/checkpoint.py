@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from agents import kernels
+
 from ..store.atomic import atomic_write_bytes
 from ..store.lock import require_folder
 
@@ -113,6 +115,7 @@ class RunState:
         provenance.setdefault("resumed_cpu_capabilities", []).append(
             torch.backends.cpu.get_cpu_capability()
         )
+        provenance.setdefault("resumed_kernels", []).append(kernels.mode())
         return cls(
             returns=list(ck["returns"].numpy()),
             learn=learn,

@@ -23,7 +23,7 @@ import pettingzoo
 import torch
 from tqdm import tqdm
 
-from agents import MultiAgent
+from agents import MultiAgent, kernels
 from agents.lockstep import Lockstep
 from paper_env import VectorEnv
 
@@ -368,9 +368,11 @@ def manifest(
     lockstep in one process (its wall time / S: what the run cost a core); ``resumes``
     counts the sittings after the first; ``lockstep_seeds`` is S of each sitting."""
     finished_with = provenance(str(agent.device))
-    started = {k: v for k, v in prov.items() if k not in ("utc", "resumed_cpu_capabilities")}
+    skip = ("utc", "resumed_cpu_capabilities", "resumed_kernels")
+    started = {k: v for k, v in prov.items() if k not in skip}
     resumed = prov.get("resumed_cpu_capabilities", [])
     caps = [prov.get("hardware", {}).get("cpu_capability"), *resumed]
+    modes = [prov.get("hardware", {}).get("kernels", "exact"), *prov.get("resumed_kernels", [])]
     known = {c for c in caps if c}
     return {
         "status": "finished",
@@ -393,6 +395,7 @@ def manifest(
         "lockstep_seeds": list(lockstep or [1]),
         "cpu_capabilities": caps,  # the first sitting's, then each resumed one's
         "cpu_capability_changed": len(known) > 1,  # flagged in runs.csv too
+        "kernels": modes,  # each sitting's (agents/kernels.py)
     }
 
 
@@ -418,6 +421,7 @@ def provenance(device: str = "cpu") -> dict:
             # the kernels torch picked for this CPU (AVX512, AVX2, ...): runs are
             # byte-identical only between processes that agree on it and on MKL's
             "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "kernels": kernels.mode(),  # agents/kernels.py: exact, or fast (last bits differ)
             "cpu_isa": cpu_isa(),
             "kernel_env": {k: os.environ[k] for k in KERNEL_ENV if k in os.environ},
         },
