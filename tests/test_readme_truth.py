@@ -1,6 +1,7 @@
-"""What README.md and REPRODUCIBILITY.md state by hand agrees with the repository: the
-verbs of the command line, the range of decision IDs, the run counts and study statuses,
-the cluster-cost arithmetic, and the calibration's screen and selection. Numbers of the
+"""What README.md, the docs/ pages it links and REPRODUCIBILITY.md state by hand agrees
+with the repository: the verbs of the command line, the range of decision IDs, the run
+counts and study statuses, the cluster-cost arithmetic, and the calibration's screen and
+selection. Numbers of the
 verdicts themselves are not restated by hand: results/README.md's summary, written by the
 pipeline, holds them."""
 
@@ -17,6 +18,11 @@ from reproduce.store.runfolder import is_finished
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+DOCS = {p.name: p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))}
+"""docs/'s pages by name: the operator detail the README links (running.md, docker.md,
+cluster.md, studies.md, own-env.md, layout.md) and the background notes."""
+USER = "\n".join([README, *DOCS.values()])
+"""README.md and every docs/ page: where a reader of the README finds a statement."""
 REPRO = (ROOT / "REPRODUCIBILITY.md").read_text()
 RESULTS = ROOT / "results"
 WORDS = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7}
@@ -36,8 +42,9 @@ def _finished(root: Path) -> tuple[int, int]:
 def test_readme_and_the_cli_docstring_name_every_verb():
     import reproduce.cli
 
-    missing = [v for v in _verbs() if f"`{v}`" not in README and f"`{v} " not in README]
-    assert not missing, f"README.md's verb list lacks {missing}"
+    verbs = DOCS["running.md"]
+    missing = [v for v in _verbs() if f"`{v}`" not in verbs and f"`{v} " not in verbs]
+    assert not missing, f"docs/running.md's verb list lacks {missing}"
     doc = reproduce.cli.__doc__
     word = r"(?<![\w-]){}(?![\w-])"
     assert not [v for v in _verbs() if not re.search(word.format(re.escape(v)), doc)]
@@ -50,9 +57,9 @@ def test_decision_id_ranges_stated_are_the_ones_defined():
 
 
 def test_run_counts_stated_are_the_committed_ones():
-    (n,) = re.findall(r"all (\d+) runs of the protocol", README)
+    (n,) = re.findall(r"all (\d+) runs of the protocol", USER, flags=re.I)
     assert _finished(RESULTS / "runs") == (int(n), int(n))
-    (n,) = re.findall(r"\(`results/calibrated/`, (\d+) runs\)", README)
+    (n,) = re.findall(r"\(`results/calibrated/`, (\d+) runs\)", USER)
     assert _finished(RESULTS / "calibrated" / "runs") == (int(n), int(n))
 
 
@@ -60,16 +67,16 @@ def test_nothing_is_called_in_progress_when_every_study_run_has_finished():
     studies = [RESULTS / "runs", RESULTS / "calibrated", RESULTS / "robustness"]
     studies.append(RESULTS / "benchmark")
     unfinished = sum(t - f for f, t in map(_finished, studies))
-    said = [ln for ln in (README + REPRO).splitlines() if "in progress" in ln.lower()]
+    said = [ln for ln in (USER + REPRO).splitlines() if "in progress" in ln.lower()]
     assert unfinished or not said, f"all study runs finished, yet: {said}"
 
 
 def test_cluster_cost_follows_the_whole_waves_rule():
-    text = " ".join(README.split())
+    text = " ".join(DOCS["cluster.md"].split())
     m = re.search(r"the (\d+)-run protocol at (\d+)–(\d+) minutes a run is one wave, about "
                   r"(\d+) minutes, on (\d+) CPUs, and (\w+) waves, about (\d+) minutes, on "
                   r"(\d+)", text)  # fmt: skip
-    assert m, "README's cluster cost sentence changed: update this test with it"
+    assert m, "docs/cluster.md's cost sentence changed: update this test with it"
     runs, _, top, one, cpus_a, waves, minutes, cpus_b = m.groups()
     assert int(one) == int(top) and math.ceil(int(runs) / int(cpus_a)) == 1
     assert WORDS[waves] == math.ceil(int(runs) / int(cpus_b))
@@ -90,20 +97,21 @@ def test_calibration_screen_and_selection_are_stated_as_committed():
     assert int(t[0]) == len(survive["tracking"]) and walled == [t[2]]
     assert WORDS[t[1]] == len(survive["tracking"]) - 1
     chosen = json.loads((RESULTS / "calibration" / "selection.json").read_text())
-    assert chosen["prediction"]["matched"] and "in prediction a 1×1 arena" in README
-    assert not chosen["tracking"]["matched"] and "in tracking no reading of the" in README
+    studies = DOCS["studies.md"]
+    assert chosen["prediction"]["matched"] and "in prediction a 1×1 arena" in studies
+    assert not chosen["tracking"]["matched"] and "in tracking no reading of the" in studies
 
 
 def test_the_own_environment_run_is_described_as_committed():
-    """README's "On your own environment" quotes the committed run's curve."""
+    """docs/own-env.md's "One full run" quotes the committed run's curve."""
     from reproduce.analysis import metrics
     from reproduce.store.runfolder import load_run
 
     run = load_run(RESULTS / "env_runs/mpe2.simple_spread_v3.parallel_env/maddpg/seed0")
     means = metrics.window_means(metrics.team_curves(run)["overall"], 1000)
-    text = " ".join(README.split())
+    text = " ".join(DOCS["own-env.md"].split())
     for value in (means[0], means[1], means[-1]):
-        assert f"−{abs(value):.1f}" in text, f"README does not state {value:.1f}"
+        assert f"−{abs(value):.1f}" in text, f"docs/own-env.md does not state {value:.1f}"
     final = json.loads((run.folder / "eval.json").read_text())["final"]["mean_return"]
     assert f"−{abs(final['overall']):.2f} on 1,000 fresh episodes" in text
 
@@ -177,14 +185,14 @@ def test_the_measured_rerun_cuts_at_the_first_learn_round_of_learn_npz():
 
 
 def test_the_committed_runs_cpu_type_is_the_one_the_docs_name():
-    """README and REPRODUCIBILITY.md: byte-identical on the committed runs' Intel Xeon; the
+    """docs/running.md and REPRODUCIBILITY.md: byte-identical on the committed runs' Intel Xeon; the
     manifests of the protocols' runs record that CPU."""
     manifests = [*(RESULTS / "runs").rglob("manifest.json")]
     manifests += (RESULTS / "calibrated" / "runs").rglob("manifest.json")
     cpus = {json.loads(m.read_text())["hardware"]["processor"] for m in manifests}
     assert cpus and all(c.startswith("Intel(R) Xeon(R)") for c in cpus), cpus
     assert "the committed runs' CPU type (an Intel Xeon, with MKL's default dispatch)" in " ".join(
-        README.split()
+        DOCS["running.md"].split()
     )
     assert "byte-identical on the committed runs' Intel Xeon with MKL's default dispatch" in (
         " ".join(REPRO.split())
