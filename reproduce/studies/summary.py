@@ -1,6 +1,7 @@
 """The one-screen summary at the top of ``results/README.md``: the paper's five headline
-claims under the default reading, the calibrated reading, the readings grid and the
-standard benchmark, each cell a verdict with its %, and one figure of the same numbers.
+claims under the default reading, the calibrated reading and the readings grid, each cell
+a verdict with its %; the standard benchmark's two measures in a table of their own (it
+has no paper claim); and one figure of the claims' numbers.
 Every cell is read from the tables the pipeline wrote; nothing here is typed by hand."""
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from .calibration.report import ROWS, rate_cell, table_row, verdict_cell
 from .robustness.table import RATE_CLAIM
 
 CLAIMS = (("rate", "prediction", "overall", "prediction rate > 90%"), *ROWS)
-MEASURE = {"table4": "stable_reward", "table5": "stable_time"}
 
 
 def _grid_cell(rob: pd.DataFrame | None, table: str, label: str) -> str:
@@ -35,16 +35,28 @@ def _grid_cell(rob: pd.DataFrame | None, table: str, label: str) -> str:
     return f"reproduced under **{n} of {len(sel)}** readings" + (f" ({names})" if n else "") + span
 
 
-def _bench_cell(bench: pd.DataFrame | None, table: str) -> str:
+BENCH_MEASURES = (("stable_time", "convergence (stable time)"),
+                  ("stable_reward", "reward (stable reward)"))  # fmt: skip
+"""The benchmark's two measures, as the paper's convergence and reward claims read them."""
+
+
+def bench_section(bench: pd.DataFrame | None) -> list[str]:
+    """The standard benchmark's overall rows, one per scene and measure: MPT-NCE's % against
+    MADDPG and the direction (no paper claim, so no verdict)."""
     if bench is None:
-        return "not run"
-    if table == "rate":
-        return "n/a (no prediction task)"
-    sel = bench[(bench["curve"] == "overall") & (bench["measure"] == MEASURE[table])]
-    sel = sel[sel["scene"].isin(BENCHMARKS)]  # the table repeats the paper scenes' rows
-    return "; ".join(
-        f"{r['scene']}: {r['direction']} ({r['our_pct']:+.2f}%)" for _, r in sel.iterrows()
-    )
+        return []
+    rows = []
+    for measure, label in BENCH_MEASURES:
+        sel = bench[(bench["curve"] == "overall") & (bench["measure"] == measure)]
+        sel = sel[sel["scene"].isin(BENCHMARKS)]  # the table repeats the paper scenes' rows
+        rows += [[r["scene"], label, r["direction"], f"{r['our_pct']:+.2f}%"]
+                 for _, r in sel.iterrows()]  # fmt: skip
+    return [
+        "Standard benchmark (no paper claim, so a direction, not a verdict; "
+        "[benchmark/table.md](benchmark/table.md)): MPT-NCE against MADDPG on MPE's scenes.",
+        "",
+        md_table(["scene", "measure", "direction", "MPT-NCE vs MADDPG"], rows),
+    ]
 
 
 def _read(path: Path) -> pd.DataFrame | None:
@@ -62,7 +74,7 @@ def summary_section(
     rob = _read(results_dir / "robustness" / "table.csv")
     bench = _read(results_dir / "benchmark" / "table.csv")
     header = ["headline claim", "default reading", "calibrated reading"]
-    header += ["readings grid (calibrated scenes)", "standard benchmark (MPT-NCE vs MADDPG)"]
+    header += ["readings grid (calibrated scenes)"]
     rows, points = [], []
     for table, e, c, label in CLAIMS:
         cells = [label]
@@ -76,7 +88,7 @@ def summary_section(
                 cells.append(verdict_cell(r))
                 points.append((label, name, r["our_pct"], r["our_pct_lo"], r["our_pct_hi"],
                                r["paper_pct"]))  # fmt: skip
-        cells += [_grid_cell(rob, table, label), _bench_cell(bench, table)]
+        cells.append(_grid_cell(rob, table, label))
         rows.append(cells)
     fig = summary_figure(points, rob, results_dir)
     out = [
@@ -85,15 +97,13 @@ def summary_section(
         "Each cell is a verdict with MPT-NCE's % against MADDPG [95% CI] under the verdict "
         "rules of [tables/table4.md](tables/table4.md) (prediction rate: the pooled rate "
         "[interval]); the readings grid counts its readings' verdicts "
-        "([robustness/table.md](robustness/table.md)); the standard benchmark has no paper "
-        "claim, so it gives the direction ([benchmark/table.md](benchmark/table.md)). "
-        "Sections below give every row.",
+        "([robustness/table.md](robustness/table.md)). Sections below give every row.",
         "",
         md_table(header, rows),
     ]
     if fig:
         out += [f"![summary]({fig[0].relative_to(results_dir)})", ""]
-    return out
+    return out + bench_section(bench)
 
 
 def summary_figure(points: list, rob: pd.DataFrame | None, out_dir: Path) -> list[Path]:
