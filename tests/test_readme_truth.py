@@ -134,7 +134,7 @@ def test_runs_stated_at_a_commit_are_the_manifests_that_record_it():
 
 
 def test_the_parl_skip_statement_counts_the_tests_that_need_parl():
-    """REPRODUCIBILITY.md's "Two of the N tests in tests/test_parl_crosscheck.py need
+    """REPRODUCIBILITY.md's "Two of the N test functions in tests/test_parl_crosscheck.py need
     .parl-venv ...; the other M" against the test file: its test functions, and those that
     call ``_need_parl`` (the skip where .parl-venv is absent)."""
     import ast
@@ -144,7 +144,8 @@ def test_the_parl_skip_statement_counts_the_tests_that_need_parl():
     need = [f for f in tests if any(isinstance(n, ast.Call) and getattr(n.func, "id", "") ==
                                     "_need_parl" for n in ast.walk(f))]  # fmt: skip
     text = " ".join(REPRO.split())
-    m = re.search(r"(\w+) of the (\d+) tests in `tests/test_parl_crosscheck.py` need `.parl-venv` "
+    m = re.search(r"(\w+) of the (\d+) test functions in `tests/test_parl_crosscheck.py` \(pytest "
+                  r"counts more items: some are parametrized\) need `.parl-venv` "
                   r"and are skipped.*?; the other (\d+) ", text)  # fmt: skip
     assert m, "the PARL test-skip sentence changed: update this test with it"
     skipped = WORDS.get(m[1].lower(), m[1])
