@@ -42,12 +42,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .run.stopping import Stopped
     from .run.tensorboard_log import setting
 
     args = build_parser().parse_args(argv)
     try:
         with setting(False if getattr(args, "no_tensorboard", False) else None):
             return args.handle(args)
+    except Stopped as stop:  # SIGINT / SIGTERM while runs trained (run/stopping.py)
+        print(
+            f"reproduce {args.command}: interrupted. Finished runs are kept; {stop.name} "
+            "stopped each running run with a checkpoint at the episode it reached; run the "
+            "same command again to resume each unfinished run from its last checkpoint.",
+            file=sys.stderr,
+        )
+        return stop.exit_code
     except KeyboardInterrupt:
         print(
             f"reproduce {args.command}: interrupted. Finished runs are kept; run the same "

@@ -1,7 +1,8 @@
 """Faults a long protocol meets, injected (not by hand): SIGKILL in the middle of a
 checkpoint write and of a run folder's final writes, a full disk (ENOSPC) inside the
-atomic writer, a run folder deleted while its run trains, and Ctrl-C during a parallel
-protocol (reaching the whole process group or the driver alone). For each: what the user
+atomic writer, a run folder deleted while its run trains, Ctrl-C or SIGTERM during a
+parallel protocol (reaching the whole process group or the driver alone) or a single
+``train``, and a driver killed under its workers. For each: what the user
 sees, what survives (never a finished run, at most the unfinished part of one run since
 its last checkpoint), and that running the command again ends byte-identical to a run
 that met no fault."""
@@ -161,8 +162,9 @@ def test_ctrl_c_stops_a_parallel_protocol_and_starts_no_queued_run(tmp_path, to)
     The pool used to hand each worker's KeyboardInterrupt back as a result and give it the
     next queued run, so an interrupted protocol went on training its whole queue (and with
     the driver alone signalled it waited for the running runs); now the running runs stop
-    at once (they resume from their last checkpoint), no queued run starts, and the
-    command again finishes the protocol."""
+    at once (with a checkpoint where they were:
+    ``test_a_stopped_parallel_protocol_checkpoints_each_running_run_where_it_was``), no
+    queued run starts, and the command again finishes the protocol."""
     results = tmp_path / "r"
     cmd = [sys.executable, "-m", "reproduce", "all", "--quick", "--jobs", "2", "--results",
            str(results), "--no-tensorboard", "--set", "episodes=160"]  # fmt: skip
@@ -189,3 +191,169 @@ def test_ctrl_c_stops_a_parallel_protocol_and_starts_no_queued_run(tmp_path, to)
     rerun = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stdout[-2000:] + rerun.stderr[-2000:]
     assert len(list(results.glob("runs/*/*/seed*/manifest.json"))) == 8
+
+
+STOP_CMD = [sys.executable, "-m", "reproduce", "all", "--quick", "--jobs", "2",
+            "--experiments", "prediction", "--seeds", "0,1", "--no-tensorboard",
+            "--set", "episodes=400", "--set", "checkpoint_every=400"]  # fmt: skip
+"""Four runs, two at a time; no periodic checkpoint before the end (every 400 of 400
+episodes), so a run's ``resume.pt`` can only be the stop's, at the episode it reached."""
+
+
+class _Driver:
+    """``STOP_CMD`` as a foreground job of its own (its own process group, SIGINT at its
+    default, as a terminal starts it), its output read as it comes: each run's last
+    progress line (``<run>: episode N/400``)."""
+
+    def __init__(self, results: Path) -> None:
+        import re
+        import threading
+
+        def start():
+            os.setpgrp()
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+        self.proc = subprocess.Popen([*STOP_CMD, "--results", str(results)], cwd=ROOT,
+                                     preexec_fn=start, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)  # fmt: skip
+        self.results, self.lines, self.reached = results, [], {}
+        line = re.compile(r"^(\w+/\w+/seed\d+): episode ([\d,]+)/")
+
+        def read():
+            for text in self.proc.stdout:
+                self.lines.append(text)
+                if m := line.match(text):
+                    self.reached[m.group(1)] = int(m.group(2).replace(",", ""))
+
+        self.reader = threading.Thread(target=read, daemon=True)
+        self.reader.start()
+
+    def wait_for_two_runs_under_way(self) -> None:
+        deadline = time.time() + 300
+        while len(self.reached) < 2:
+            assert time.time() < deadline and self.proc.poll() is None, "".join(self.lines)
+            time.sleep(0.05)
+
+    def group_gone(self) -> bool:
+        """No process of the job's group is left (its workers included), within a minute."""
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            try:
+                os.killpg(self.proc.pid, 0)
+            except ProcessLookupError:
+                return True
+            time.sleep(0.1)
+        return False
+
+    def stopped_runs(self) -> dict[str, int]:
+        """Each started, unfinished run's checkpointed episode (None: no ``resume.pt``)."""
+        out = {}
+        for cfg_file in self.results.glob("runs/*/*/seed*/config.json"):
+            folder = cfg_file.parent
+            assert not (folder / "manifest.json").exists()
+            ck = folder / "resume.pt"
+            label = "/".join(folder.parts[-3:])
+            out[label] = run_checkpoint.load_checkpoint(ck)["episode"] if ck.exists() else None
+        return out
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """``STOP_CMD``'s runs, each trained in one sitting (on demand: run label -> folder)."""
+    root, made = tmp_path_factory.mktemp("uninterrupted"), {}
+
+    def get(label: str) -> Path:
+        if label not in made:
+            experiment, method, seed = label.split("/")
+            cfg = quick(ExperimentConfig(experiment=experiment, method=method,
+                                         seed=int(seed[4:]))).with_overrides(
+                {"episodes": 400, "checkpoint_every": 400})  # fmt: skip
+            made[label] = train(cfg, root, progress=False)
+        return made[label]
+
+    return get
+
+
+@pytest.mark.parametrize(
+    ("sig", "to"),
+    [
+        (signal.SIGTERM, "driver"),  # kill PID: a scheduler, systemd
+        (signal.SIGINT, "group"),  # Ctrl-C in a terminal
+        (signal.SIGTERM, "group"),  # docker stop through tini -g
+    ],
+    ids=["SIGTERM-driver", "SIGINT-group", "SIGTERM-group"],
+)
+def test_a_stopped_parallel_protocol_checkpoints_each_running_run_where_it_was(
+    tmp_path, uninterrupted, sig, to
+):
+    """SIGTERM or SIGINT, to the driver alone or to its process group: each running run
+    writes ``resume.pt`` at the episode it reached (before, the workers ignored SIGINT
+    and the driver terminated them, and SIGTERM killed the driver alone, leaving its
+    workers training), no queued run starts, no worker is left, the exit code is the
+    signal's (130 / 143), and the same command resumes both runs to the files of an
+    uninterrupted run."""
+    driver = _Driver(tmp_path)
+    driver.wait_for_two_runs_under_way()
+    (os.killpg if to == "group" else os.kill)(driver.proc.pid, sig)
+    assert driver.proc.wait(timeout=120) == 128 + sig, "".join(driver.lines)
+    assert driver.group_gone(), "a worker outlived its driver"
+    driver.reader.join(timeout=10)
+    out = "".join(driver.lines)
+    assert "interrupted. Finished runs are kept" in out and signal.Signals(sig).name in out
+    stopped = driver.stopped_runs()
+    assert sorted(stopped) == sorted(driver.reached)  # the queued runs never started
+    for label, episode in stopped.items():
+        assert episode is not None, f"{label}: no resume.pt"
+        assert driver.reached[label] <= episode < 400, label  # where it was, not the start
+    rerun = subprocess.run([*STOP_CMD, "--results", str(tmp_path)], cwd=ROOT,
+                           capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert rerun.returncode == 0, rerun.stdout[-2000:] + rerun.stderr[-2000:]
+    assert len(list(tmp_path.glob("runs/*/*/seed*/manifest.json"))) == 4
+    for label in stopped:
+        _same(uninterrupted(label), tmp_path / "runs" / label)
+
+
+def test_workers_whose_driver_is_killed_checkpoint_and_exit(tmp_path):
+    """SIGKILL of the driver (no handler can run): each worker sees that its driver is
+    gone, checkpoints its run at the episode it reached and exits, instead of training
+    on, unwatched, into the results folder."""
+    driver = _Driver(tmp_path)
+    driver.wait_for_two_runs_under_way()
+    os.kill(driver.proc.pid, signal.SIGKILL)
+    assert driver.proc.wait(timeout=60) == -signal.SIGKILL
+    assert driver.group_gone(), "a worker outlived its driver"
+    stopped = driver.stopped_runs()
+    assert sorted(stopped) == sorted(driver.reached)
+    for label, episode in stopped.items():
+        assert episode is not None, f"{label}: no resume.pt"
+        assert driver.reached[label] <= episode < 400, label
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_stopped_single_train_checkpoints_where_it_was_and_resumes(tmp_path, uninterrupted, sig):
+    """``reproduce train`` (no pool): the signal ends the run with a checkpoint at the
+    episode it reached (SIGTERM used to kill it with nothing written, SIGINT to raise
+    mid-episode, losing everything since the last periodic checkpoint), exit 143 / 130;
+    the same command resumes it to an uninterrupted run's files."""
+    cmd = [sys.executable, "-m", "reproduce", "train", "--experiment", "prediction",
+           "--method", "maddpg", "--seed", "0", "--quick", "--no-tensorboard",
+           "--set", "episodes=400", "--set", "checkpoint_every=400",
+           "--results", str(tmp_path)]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)  # fmt: skip
+    reached, lines = 0, []
+    for text in proc.stdout:  # the first progress line: the run is under way
+        lines.append(text)
+        if ": episode " in text:
+            reached = int(text.split(": episode ")[1].split("/")[0].replace(",", ""))
+            break
+    assert reached, "".join(lines)
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + sig, "".join(lines) + out
+    folder = tmp_path / "runs" / "prediction" / "maddpg" / "seed0"
+    assert not (folder / "manifest.json").exists()
+    assert reached <= run_checkpoint.load_checkpoint(folder / "resume.pt")["episode"] < 400
+    rerun = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stdout[-2000:] + rerun.stderr[-2000:]
+    _same(uninterrupted("prediction/maddpg/seed0"), folder)

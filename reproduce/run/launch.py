@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import active_children, get_context
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from ..store.lock import RunBusy
 from ..store.runfolder import folder_state, read_manifest, run_folder
-from . import cost
+from . import cost, stopping
 from .process import check_device
 from .worker import call, pool_worker_init
 
@@ -58,26 +59,24 @@ def run_all(
     if launcher == "local":  # under Ray the cluster's size decides, not this machine's
         print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
     progress = Progress(label, len(todo))
-    if launcher == "ray":
-        from .launch_ray import run_ray
+    # a driver that trains in-process stops its run at a checkpoint; one that waits for
+    # workers or Ray tasks leaves the wait at once to pass the stop on (stopping.py)
+    in_process = launcher == "local" and jobs == 1
+    try:
+        with stopping.handled(raising=not in_process):
+            if launcher == "ray":
+                from .launch_ray import run_ray
 
-        run_ray(todo, progress, address)
-    elif jobs == 1:
-        progress.started()
-        for cfg, root in todo:
-            progress.finished(cfg, root, call(cfg, root, True))
-    else:
-        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
-                                 initializer=pool_worker_init) as pool:  # fmt: skip
-            futures = {pool.submit(call, c, r, False): (c, r) for c, r in todo}
-            progress.started(min(jobs, len(todo)))
-            try:
-                for fut in as_completed(futures):
-                    progress.finished(*futures[fut], fut.result())
-            except KeyboardInterrupt:
-                stop_pool(pool)
-                progress.bar.close()
-                raise
+                run_ray(todo, progress, address)
+            elif in_process:
+                progress.started()
+                for cfg, root in todo:
+                    progress.finished(cfg, root, call(cfg, root, True))
+            else:
+                _run_pool(todo, jobs, progress)
+    except KeyboardInterrupt:  # stopping.Stopped too
+        progress.bar.close()
+        raise
     return progress.close()
 
 
@@ -159,14 +158,46 @@ def status(plan: list, results: Path) -> int:
     return 0
 
 
-def stop_pool(pool) -> None:
-    """On Ctrl-C in the driver: no queued run starts, and the running ones stop now (each
-    resumes from its last checkpoint; the atomic writer leaves at most a temp file, the
-    run lock goes with the process), whether the signal reached the whole process group
-    (a terminal) or the driver alone (``kill -INT``, a container without a terminal)."""
+def _run_pool(todo: list, jobs: int, progress: Progress) -> None:
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
+                             initializer=pool_worker_init) as pool:  # fmt: skip
+        try:
+            futures = {pool.submit(call, c, r, False): (c, r) for c, r in todo}
+            progress.started(min(jobs, len(todo)))
+            for fut in as_completed(futures):
+                progress.finished(*futures[fut], fut.result())
+        except KeyboardInterrupt as err:  # stopping.Stopped, or Ctrl-C before its handler
+            stop_pool(pool, getattr(err, "signum", signal.SIGINT))
+            raise
+
+
+STOP_WAIT_S = 60.0
+"""How long a stopped driver waits for its workers' checkpoints (a --quick run's take
+milliseconds, a full run's, with its replay memory, seconds)."""
+
+
+def stop_pool(pool, sig: int = signal.SIGINT, wait_s: float = STOP_WAIT_S) -> None:
+    """On SIGINT or SIGTERM to the driver: no queued run starts, and each running run
+    checkpoints at the episode it reached and stops (``stopping.py``), whether the
+    signal reached the whole process group (a terminal, ``docker stop`` through tini) or
+    the driver alone (``kill PID``, ``kill -INT``): the driver passes it on to every
+    worker (one that had it already ignores it), then waits up to ``wait_s`` for them
+    to exit (further signals are absorbed: make and tini may each send one). A worker
+    still alive then is terminated (it resumes from its last checkpoint; the atomic
+    writer leaves at most a temp file, the run lock goes with the process). No worker
+    outlives the driver."""
     workers = active_children()
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in workers:
-        proc.terminate()
+        try:
+            os.kill(proc.pid, sig)
+        except ProcessLookupError:  # exited already
+            pass
+    deadline = time.time() + wait_s
+    for proc in workers:
+        proc.join(max(0.0, deadline - time.time()))
+    for proc in workers:
+        if proc.is_alive():
+            proc.terminate()
     for proc in workers:
         proc.join(timeout=30)

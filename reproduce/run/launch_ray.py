@@ -70,12 +70,19 @@ def run_ray(todo: list, progress, address: str | None = None) -> None:
         ref = task.options(**opts).remote(cfg, str(Path(root).resolve()))
         pending[ref] = (cfg, root)
     progress.started(min(max(1, slots), len(todo)))
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        for ref in ready:
-            cfg, root = pending.pop(ref)
-            try:
-                error = ray.get(ref)
-            except Exception as err:  # noqa: BLE001 (the worker died more than MAX_RETRIES times)
-                error = RuntimeError(f"{type(err).__name__}: {err}")
-            progress.finished(cfg, root, error)
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                cfg, root = pending.pop(ref)
+                try:
+                    error = ray.get(ref)
+                except Exception as err:  # noqa: BLE001 (died more than MAX_RETRIES times)
+                    error = RuntimeError(f"{type(err).__name__}: {err}")
+                progress.finished(cfg, root, error)
+    except KeyboardInterrupt:  # stopping.Stopped: no queued task starts
+        # a running task is interrupted, not checkpointed at the episode it reached (Ray's
+        # cancel raises inside it): it resumes from its last periodic checkpoint
+        for ref in pending:
+            ray.cancel(ref)
+        raise

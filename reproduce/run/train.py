@@ -36,7 +36,7 @@ from ..store.runfolder import (
     save_returns,
     teams_of,
 )
-from . import tensorboard_log
+from . import stopping, tensorboard_log
 from .checkpoint import RunState, save_torch
 from .config import ExperimentConfig
 from .evaluate import evaluate
@@ -75,7 +75,9 @@ def train(
     """Train (or resume, or skip) one run; returns its folder.
 
     ``stop_after`` ends the process-equivalent of an interrupt after that many episodes of
-    this call (tests use it to prove that resuming gives the same result).
+    this call (tests use it to prove that resuming gives the same result). A SIGINT or
+    SIGTERM handled by ``stopping`` ends it the same way at the end of the episode
+    iteration it arrived in, then raises ``stopping.Stopped``.
     """
     folder = run_folder(results, cfg)
     if prepare(folder, cfg, create=False) == "finished":  # also refuses another config
@@ -142,6 +144,7 @@ def run_loop(
             state.evals.append({"episode": after, **evaluate_fn(agent, cfg, cfg.eval_episodes)})
             board.evaluation(after, state.evals[-1])
         interrupted = stop_after is not None and done_this_call >= stop_after and unfinished
+        interrupted |= stopping.requested() and unfinished  # SIGINT / SIGTERM: stop here
         if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
             state.wall_s = wall()
             state.checkpoint(folder, agent, env)
@@ -149,6 +152,7 @@ def run_loop(
             if bar is not None:
                 bar.close()
             board.close()
+            stopping.check()  # raises Stopped after the signal's checkpoint
             return
     if bar is not None:
         bar.close()

@@ -6,24 +6,29 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..store.lock import RunBusy
+from . import stopping
 from .config import ExperimentConfig
 from .process import check_device, init_worker
 
 
 def train_one(cfg: ExperimentConfig, results: Path, progress: bool = True) -> Path:
-    check_device(cfg)
-    init_worker()
-    if isinstance(cfg, ExperimentConfig):
-        from .train import train
-    else:  # an --env run (reproduce all --env; reproduce/run/env_run.py)
-        from .env_run import train
+    with stopping.running():
+        # a worker that got the stop takes no further run, not even one queued before it
+        stopping.check()
+        check_device(cfg)
+        init_worker()
+        if isinstance(cfg, ExperimentConfig):
+            from .train import train
+        else:  # an --env run (reproduce all --env; reproduce/run/env_run.py)
+            from .env_run import train
 
-    return train(cfg, results, progress=progress)
+        return train(cfg, results, progress=progress)
 
 
 def call(cfg, root, progress: bool):
     """``train_one(cfg, root, progress)``, its failure returned rather than raised: one
-    failed run must not take the others down."""
+    failed run must not take the others down (``stopping.Stopped``, not an Exception,
+    is raised: a stop ends them all)."""
     try:
         train_one(cfg, root, progress)
         return None
@@ -34,11 +39,9 @@ def call(cfg, root, progress: bool):
 
 
 def pool_worker_init() -> None:
-    """A process-pool worker's set-up: ``init_worker``, and Ctrl-C left to the driver.
-    ``concurrent.futures`` hands a worker's KeyboardInterrupt back as the task's result
-    and gives the worker the next queued run, so a worker that took Ctrl-C itself went on
-    training the queue; the driver stops the workers instead (``launch.stop_pool``)."""
-    import signal
-
+    """A process-pool worker's set-up: ``init_worker``, and SIGINT / SIGTERM and a dead
+    driver turned into a checkpoint and a stop (``stopping.install_worker``). The worker
+    no longer ignores Ctrl-C to leave it to the driver, which then terminated it and lost
+    the run's episodes since its last checkpoint."""
     init_worker()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    stopping.install_worker()

@@ -90,7 +90,7 @@ def _overrides(args) -> dict:
 
 
 def handle_train(args) -> int:
-    from ...run import worker
+    from ...run import stopping, worker
 
     overrides = _overrides(args)
     if (args.env is None) == (args.experiment is None):
@@ -100,8 +100,9 @@ def handle_train(args) -> int:
     else:
         from .plan import resolve
     spec = args.env or args.experiment
-    print(worker.train_one(resolve(spec, args.method, args.seed, args.quick, overrides),
-                           args.results))  # fmt: skip
+    cfg = resolve(spec, args.method, args.seed, args.quick, overrides)
+    with stopping.handled():  # SIGINT / SIGTERM: a checkpoint at the episode reached
+        print(worker.train_one(cfg, args.results))
     return 0
 
 
