@@ -12,9 +12,10 @@
 ARG BASE=python:3.11-slim
 FROM ${BASE}
 
+# tini: the container's init (see ENTRYPOINT); make, the default command's
 # hadolint ignore=DL3008
-RUN if ! command -v make >/dev/null; then \
-        apt-get update && apt-get install -y --no-install-recommends make \
+RUN if ! command -v make >/dev/null || ! command -v tini >/dev/null; then \
+        apt-get update && apt-get install -y --no-install-recommends make tini \
         && rm -rf /var/lib/apt/lists/*; fi
 
 WORKDIR /app
@@ -30,4 +31,11 @@ ENV PATH="/app/.venv/bin:${PATH}" \
 
 # no VOLUME: the committed /app/results stay visible (the comparison's reference), and an
 # unmounted /app/out is detected and reported instead of vanishing into an anonymous volume
+# PID 1 is tini, not make: as PID 1 make acted on neither SIGINT nor SIGTERM, so neither
+# `docker stop` nor Ctrl-C stopped the training (`docker stop` ended in SIGKILL, no
+# checkpoint). -g passes each signal to make's whole process group: the driver and its
+# workers checkpoint every running run and stop (reproduce/run/stopping.py), make exits
+# by the same signal and the container with 143 (docker stop) or 130 (Ctrl-C, with or
+# without -t); the same `docker run` resumes
+ENTRYPOINT ["tini", "-g", "--"]
 CMD ["make", "run", "MOUNT=/app/out"]
