@@ -11,7 +11,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from reproduce.cli import main_all
+from reproduce.cli import main, main_all
 from reproduce.protocol import EXPERIMENTS, METHODS, SEEDS
 from reproduce.run import cost
 from reproduce.studies.protocol import commands
@@ -97,3 +97,35 @@ def test_reproduce_all_refuses_a_missing_committed_folder_by_name(tmp_path, caps
     assert main_all(["--quick", "--seeds", "0", "--results", str(tmp_path / "r"),
                      "--against", str(tmp_path / "nowhere"), "--no-tensorboard"]) == 2  # fmt: skip
     assert "--against" in capsys.readouterr().err
+
+
+def _copy_seeds(to: Path, seeds: dict[str, tuple[int, ...]]) -> None:
+    for group, picked in seeds.items():
+        for seed in picked:
+            src = ROOT / "results" / "runs" / group / f"seed{seed}"
+            shutil.copytree(src, to / "runs" / group / f"seed{seed}")
+
+
+def test_a_one_seed_rerun_ends_not_testable_and_a_three_seed_one_testable(tmp_path):
+    """``make run RUN_ARGS="--seeds 0"``'s comparison (the committed seed-0 runs stand
+    for its runs: the comparison reads files): one seed per group cannot flag a shift,
+    so the screen ends "not testable", not "CONSISTENT"; three seeds of a group can, and
+    the verdict covers that group and names the others."""
+    groups = [f"{e}/{m}" for e in EXPERIMENTS for m in METHODS]
+    _copy_seeds(tmp_path / "one", {g: (0,) for g in groups})
+    screen = reruns.rerun_step(tmp_path / "one", ROOT / "results")
+    first = screen.splitlines()[0]
+    assert first.endswith(": NOT TESTABLE WITH 1 SEED(S)") and "CONSISTENT" not in screen
+    rows = [t for t in screen.splitlines() if t.startswith("  ")]
+    assert len(rows) > len(groups) and all("not testable with 1 seed(s)" in t for t in rows)
+    assert "cannot flag any shift" in screen
+    written = (tmp_path / "one" / reruns.RERUN_FILE).read_text()
+    assert written.startswith("# Rerun against the committed runs: **not testable with 1 seed")
+    one = ["compare-rerun", str(tmp_path / "one"), "--results", str(ROOT / "results")]
+    assert main(one) == 0  # not a failure (and not a pass: the screen says so)
+
+    _copy_seeds(tmp_path / "three", {"tracking/maddpg": (0, 1, 2), "tracking/mptnce": (0,)})
+    screen = reruns.rerun_step(tmp_path / "three", ROOT / "results")
+    assert screen.splitlines()[0].endswith(
+        ": CONSISTENT; not testable: runs/tracking/mptnce (with 1 seed(s))")  # fmt: skip
+    assert "standard errors" in screen and "0 of 12 rows differ" in screen

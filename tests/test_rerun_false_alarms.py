@@ -103,11 +103,34 @@ def test_one_rerun_seed_says_it_cannot_flag_anything_and_three_can(committed):
     groups = committed["default"]
     label, vals = next(iter(groups.items()))
     one = rc.judge({label: _split(vals, [0])})
-    assert (one["verdict"] == "consistent").all() and math.isinf(one["critical_se"].iloc[0])
+    assert math.isinf(one["critical_se"].iloc[0])
+    # not "consistent": nothing was tested (it was until 2026-12, while the line under it
+    # said that no shift could be flagged)
+    assert (one["verdict"] == "not testable with 1 seed(s)").all()
+    assert rc.overall(one)[0] == "not testable with 1 seed(s)"
     assert "cannot flag any shift" in rc.power_line(one)
+    assert rc.verdict_line(one) == "**not testable with 1 seed(s)**"  # compare.md's title
     mine, ref = _split(vals, [0, 1, 2])
     shifted = [{**v, "table4 overall": v["table4 overall"] + 1e3} for v in mine]
     three = rc.judge({label: (shifted, ref)})
     row = three.set_index("quantity").loc["table4 overall"]
     assert row["verdict"] == "differs" and row["p_family"] <= rc.ALPHA
     assert math.isfinite(row["differs_beyond"]) and "standard errors" in rc.power_line(three)
+
+
+def test_a_group_too_small_to_differ_is_named_not_called_consistent(committed):
+    """Beside a testable group, a one-seed group's rows are 'not testable', and so are the
+    groups of a rerun whose committed side is the small one; the overall 'consistent'
+    covers only the tested groups and names the others."""
+    groups = committed["default"]
+    (big, big_vals), (small, small_vals) = list(groups.items())[:2]
+    df = rc.judge({big: _split(big_vals, [0, 1, 2]), small: _split(small_vals, [0])})
+    by_group = df.groupby("group")["verdict"].agg(set).to_dict()
+    assert by_group == {big: {"consistent"}, small: {"not testable with 1 seed(s)"}}
+    assert rc.overall(df)[0] == "consistent"
+    assert rc.verdict_line(df) == f"**consistent**; not testable: {small} (with 1 seed(s))"
+    assert np.isinf(df.loc[df["group"] == small, "differs_beyond"]).all()
+    assert "too few seeds to be flagged at all" in rc.power_line(df)
+    mine, ref = _split(big_vals, [0, 1, 2])
+    few = rc.judge({big: (ref, mine[:1])})  # ten rerun seeds against one committed
+    assert (few["verdict"] == "not testable with 1 committed seed(s)").all()

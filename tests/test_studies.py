@@ -159,3 +159,29 @@ def test_robustness_tally_counts_every_row_once():
     md = table_markdown(df, ("default", "own-masked"))
     assert ("| **headline claims** | 1 of 5 reproduced (1 direction only, 1 not, 1 "
             "inconclusive), 1 missing |") in md  # fmt: skip
+
+
+def test_the_summary_gives_no_interval_from_one_seed(tmp_path):
+    """One seed per method: the bootstrap interval of MPT-NCE's % is that one value twice
+    (it read 'inconclusive: 0.00% [0.00, 0.00]'); the cell says there is none. Two seeds
+    give one."""
+    import shutil
+    from pathlib import Path
+
+    from reproduce.analysis.tables import compute_tables
+    from reproduce.protocol import EXPERIMENTS, METHODS
+    from reproduce.store.runfolder import finished_runs
+    from reproduce.studies.calibration.report import ROWS, verdict_cell
+    from reproduce.studies.summary import summary_section
+
+    committed = Path(__file__).resolve().parents[1] / "results" / "runs"
+    for e in EXPERIMENTS:
+        for m in METHODS:
+            shutil.copytree(committed / e / m / "seed0", tmp_path / "runs" / e / m / "seed0")
+    tables = compute_tables(finished_runs(tmp_path / "runs"))
+    text = "\n".join(summary_section(tmp_path, tables, None))
+    assert text.count("(1 seed: no interval)") == len(ROWS)
+    assert "[0.00, 0.00]" not in text
+    row = tables["table4"].iloc[0].copy()
+    row["maddpg_n"] = row["mptnce_n"] = 2
+    assert verdict_cell(row).endswith(f"[{row['our_pct_lo']:.2f}, {row['our_pct_hi']:.2f}]")

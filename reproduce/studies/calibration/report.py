@@ -25,6 +25,9 @@ def verdict_cell(r: pd.Series) -> str:
     pct = float(r["our_pct"])
     if not math.isfinite(pct):
         return f"**{r['verdict']}** (NA)"
+    seeds = min(int(r.get("maddpg_n", 2)), int(r.get("mptnce_n", 2)))
+    if seeds < 2:  # the bootstrap of one value per side is that value: [x, x], no interval
+        return f"**{r['verdict']}**: {pct:.2f}% (1 seed: no interval)"
     return f"**{r['verdict']}**: {pct:.2f}% [{r['our_pct_lo']:.2f}, {r['our_pct_hi']:.2f}]"
 
 

@@ -50,7 +50,8 @@ def add_compare_rerun(sub):
 
 
 def handle_compare_rerun(args) -> int:
-    """Exit 0 if the rerun is consistent with the committed runs, else 1."""
+    """Exit 1 if a row of the rerun differs from the committed runs, else 0 (consistent,
+    or not testable with so few seeds)."""
     from ...store.atomic import atomic_write_bytes
     from . import compare as rc
 
@@ -60,7 +61,7 @@ def handle_compare_rerun(args) -> int:
     if args.out is not None:
         atomic_write_bytes(args.out, text.encode())
     print(text, end="")
-    return 0 if rc.overall(df)[0] == "consistent" else 1
+    return 1 if rc.overall(df)[0] == "differs" else 0  # "not testable" is no failure
 
 
 RERUN_FILE = "compare_rerun.md"
@@ -92,7 +93,9 @@ def rerun_step(results: Path, against: Path) -> str:
     text = rc.markdown(df, results, rc.machines(pairs))
     atomic_write_bytes(out, text.encode())
     verdict, n, p = rc.overall(df)
-    lines = [f"Rerun against the committed runs ({against}): {verdict.upper()}",
+    named = rc.verdict_line(df).split("; ", 1)[1:]  # the untestable groups, where named
+    lines = [f"Rerun against the committed runs ({against}): {verdict.upper()}"
+             + "".join(f"; {x}" for x in named),
              f"{n} of {len(df)} rows differ (family-wise p = {p:.3f}), "
              f"{len(pairs)} run(s) compared" + (f", {len(lonely)} without a committed twin "
                                                 "left out" if lonely else ""),

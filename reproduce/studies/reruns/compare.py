@@ -142,13 +142,14 @@ def judge(
 ) -> pd.DataFrame:
     """One row per (group, quantity) from values alone: ``groups`` maps a label to
     (rerun runs' values, committed runs' values), each a list of ``run_values`` dicts."""
-    rows, nulls = [], []
+    rows, nulls, sizes = [], [], {}
     for label, (mine, ref) in groups.items():
         qs = [q for q in mine[0] if all(q in v for v in mine) and all(q in v for v in ref)]
         x = np.array([[v[q] for v in mine] for q in qs], dtype=float)
         c = np.array([[v[q] for v in ref] for q in qs], dtype=float)
         observed, null, exact, se = _group_null(x, c, label)
         nulls.append((null, exact))
+        sizes[label] = (x.shape[1], c.shape[1], null)
         for i, q in enumerate(qs):
             rows.append({"group": label, "quantity": q, "seeds": x.shape[1],
                          "rerun_mean": float(x[i].mean()), "committed_mean": float(c[i].mean()),
@@ -164,8 +165,27 @@ def judge(
     df["critical_se"] = float(ok.min()) if ok.size else math.inf
     df["differs_beyond"] = df["critical_se"] * df["se"]
     df["smallest_p"] = float(_family_p(nulls, cands[-1:])[0])
-    df["verdict"] = np.where(df["p_family"] <= ALPHA, "differs", "consistent")
+    # a group can differ only if its own largest split reaches ALPHA family-wise (one
+    # rerun seed against ten: p >= 1/11); its rows are not "consistent", they were not
+    # tested at all
+    untestable = {g: _untestable(n, m) for g, (n, m, null) in sizes.items()
+                  if _family_p(nulls, null.max(initial=0.0))[0] > ALPHA}  # fmt: skip
+    differs = df["p_family"] <= ALPHA
+    df.loc[df["group"].isin(list(untestable)) & ~differs, "differs_beyond"] = math.inf
+    df["verdict"] = [
+        "differs" if d else untestable.get(g, "consistent")
+        for g, d in zip(df["group"], differs, strict=True)
+    ]
     return df
+
+
+UNTESTABLE = "not testable"
+
+
+def _untestable(n: int, m: int) -> str:
+    """The verdict of a group that cannot differ, naming the side too small to tell."""
+    return f"{UNTESTABLE} with {n} seed(s)" if n <= m else (
+        f"{UNTESTABLE} with {m} committed seed(s)")  # fmt: skip
 
 
 def compare(
@@ -198,10 +218,34 @@ def compare(
 
 
 def overall(df: pd.DataFrame) -> tuple[str, int, float]:
-    """The verdict over all rows, the rows that differ, and the family-wise p-value (the
-    smallest row's)."""
+    """The verdict over all rows (``differs``, ``consistent`` only where some group could
+    have differed, else ``not testable with N seed(s)``), the rows that differ, and the
+    family-wise p-value (the smallest row's)."""
     n = int((df["verdict"] == "differs").sum())
-    return ("differs" if n else "consistent"), n, float(df["p_family"].min())
+    if n:
+        return "differs", n, float(df["p_family"].min())
+    groups = untestable(df)
+    if len(groups) < df["group"].nunique():
+        return "consistent", 0, float(df["p_family"].min())
+    kinds = sorted(set(groups.values()))
+    verdict = kinds[0] if len(kinds) == 1 else f"{UNTESTABLE} (" + "; ".join(kinds) + ")"
+    return verdict, 0, float(df["p_family"].min())
+
+
+def untestable(df: pd.DataFrame) -> dict[str, str]:
+    """Group -> its verdict, for each group that cannot differ."""
+    sel = df[df["verdict"].str.startswith(UNTESTABLE)]
+    return dict(zip(sel["group"], sel["verdict"], strict=True))
+
+
+def verdict_line(df: pd.DataFrame) -> str:
+    """The overall verdict, and the groups it does not cover where some were tested."""
+    verdict = overall(df)[0]
+    groups = untestable(df)
+    if not groups or verdict.startswith(UNTESTABLE):
+        return f"**{verdict}**"
+    named = ", ".join(f"{g} ({v.removeprefix(UNTESTABLE + ' ')})" for g, v in groups.items())
+    return f"**{verdict}**; not testable: {named}"
 
 
 def fmt_value(x: float) -> str:
@@ -251,13 +295,15 @@ def power_line(df: pd.DataFrame) -> str:
                 "that can.")  # fmt: skip
     return (f"With {seeds} rerun seed(s) per group a row is flagged once its rerun mean "
             f"lies about {crit:.2f} standard errors or more from the committed mean ('differs "
-            "beyond' gives it in the row's units); smaller shifts go unseen.")  # fmt: skip
+            "beyond' gives it in the row's units); smaller shifts go unseen"
+            + ("; a group marked 'not testable' has too few seeds to be flagged at all."
+               if untestable(df) else "."))  # fmt: skip
 
 
 def markdown(df: pd.DataFrame, rerun_root: Path, machines: Sequence[str] = ()) -> str:
-    verdict, n, p = overall(df)
+    _, n, p = overall(df)
     head = [
-        f"{TITLE}**{verdict}**",
+        f"{TITLE}{verdict_line(df)}",
         "",
         f"{n} of {len(df)} rows differ (family-wise p = {p:.3f}; a row differs at p <= "
         f"{ALPHA}).{FOLDER}`{rerun_root}`.",
