@@ -129,3 +129,28 @@ def test_a_one_seed_rerun_ends_not_testable_and_a_three_seed_one_testable(tmp_pa
     assert screen.splitlines()[0].endswith(
         ": CONSISTENT; not testable: runs/tracking/mptnce (with 1 seed(s))")  # fmt: skip
     assert "standard errors" in screen and "0 of 12 rows differ" in screen
+
+
+def test_the_protocol_progress_says_runs_done_of_total_and_its_eta(monkeypatch, capsys):
+    """One line at the start and per finished run: runs done / total, running, queued, and
+    the whole plan's ETA: from the committed twins' times before a run has finished, then
+    from the runs measured here (what the running ones have left, then the queue)."""
+    from reproduce.run import launch
+    from reproduce.run.config import ExperimentConfig, quick
+
+    clock = [1000.0]
+    monkeypatch.setattr(launch.time, "time", lambda: clock[0])
+    cfg = quick(ExperimentConfig(experiment="tracking", method="maddpg", seed=0))
+    progress = launch.Progress("protocol", 4, estimate=[600.0] * 4)
+    progress.started(2)  # two slots: 2 x 600 s each
+    first = "protocol: 0/4 runs finished, 2 running, 2 queued; protocol ETA 20 min"
+    assert capsys.readouterr().out == first + " (from the committed twins' times)\n"
+    clock[0] += 300.0  # the first run took 300 s, not 600: the second has 0 left, then 2 x 300
+    progress.finished(cfg, Path("r"), None)
+    line = capsys.readouterr().out
+    assert line.startswith("protocol: 1/4 runs finished, 2 running, 1 queued; protocol ETA "
+                           "5 min (from the 1 run(s) finished here) (r/runs/tracking")  # fmt: skip
+    assert progress.close() == 0
+    unknown = launch.Progress("protocol", 2)
+    unknown.started(1)
+    assert "ETA unknown (no run finished yet, no committed twin)" in capsys.readouterr().out

@@ -56,12 +56,24 @@ def line(configs: list, jobs: int, reference: Path = REFERENCE) -> str:
     twins = [known[h] for h in hashes if h in known]
     if not twins:
         return f"{head}; no estimate: no committed run under {reference} has these configs"
-    times = [t for t, _ in twins]
-    mean = sum(times) / len(times)
-    filled = [known[h][0] if h in known else mean for h in hashes]
+    filled = run_times(configs, reference, known)
+    mean = sum(t for t, _ in twins) / len(twins)
     wall = makespan(filled, jobs)
     machines = ", ".join(sorted({cpu for _, cpu in twins}))
     part = "" if len(twins) == n else f" ({n - len(twins)} without a twin taken at the mean)"
     return (f"{head}; estimated wall time {wall / 3600:.1f} h from the {len(twins)} "
             f"committed twin(s)' times{part}, {mean / 60:.1f} min a run on {machines}; "
             "another or busier machine differs, and resumed runs take less")  # fmt: skip
+
+
+def run_times(configs: list, reference: Path = REFERENCE, known: dict | None = None):
+    """Each config's committed twin's wall time in s (the twins' mean for one without a
+    twin), or None where none has a twin: the protocol ETA before a run has finished."""
+    if known is None:
+        known = committed_times(reference) if Path(reference).is_dir() else {}
+    hashes = [c.hash() for c in configs]
+    times = [known[h][0] for h in hashes if h in known]
+    if not times:
+        return None
+    mean = sum(times) / len(times)
+    return [known[h][0] if h in known else mean for h in hashes]

@@ -58,7 +58,10 @@ def run_all(
         return 0
     if launcher == "local":  # under Ray the cluster's size decides, not this machine's
         print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
-    progress = Progress(label, len(todo))
+    # the ETA before a run has finished: the committed twins' times (none under Ray:
+    # another cluster's speed)
+    estimate = cost.run_times([c for c, _ in todo]) if launcher == "local" else None
+    progress = Progress(label, len(todo), estimate)
     # a driver that trains in-process stops its run at a checkpoint; one that waits for
     # workers or Ray tasks leaves the wait at once to pass the stop on (stopping.py)
     in_process = launcher == "local" and jobs == 1
@@ -81,39 +84,82 @@ def run_all(
 
 
 class Progress:
-    """The protocol's progress (runs finished, running, queued; ETA): a bar in a terminal,
-    plain lines otherwise (Docker logs, ``make run > log``)."""
+    """The protocol's progress: one line per finished run (runs done / total, running,
+    queued, the protocol's ETA), or a bar with the same numbers where a terminal shows it
+    (``tqdm``; plain lines in Docker logs, CI, ``make run > log``). The ETA is the
+    makespan of what is left on the slots in use: each run taking the mean time of the
+    runs finished so far, or, before one has, its committed twin's time
+    (``cost.run_times``; none where no run has a twin)."""
 
-    def __init__(self, label: str, total: int) -> None:
+    def __init__(self, label: str, total: int, estimate: list[float] | None = None) -> None:
         from tqdm import tqdm
 
-        self.label, self.total = label, total
+        self.label, self.total, self.estimate = label, total, estimate
         self.done = self.running = self.failures = self.busy = 0
-        self.t0 = time.time()
+        self.starts: list[float] = []  # start times of the running runs, oldest first
+        self.took: list[float] = []  # wall times of the runs finished here
         self.bar = tqdm(total=total, desc=label, unit="run", disable=None)
 
     def started(self, n: int = 1) -> None:
         self.running += n
+        self.starts += [time.time()] * n
+        self._show(None)
 
     def finished(self, cfg, root, error: Exception | None) -> None:
         folder = run_folder(root, cfg)
         self.done += 1
         self.running = max(0, self.running - 1)
+        if self.starts:  # the pool hands out runs in order: the oldest start is near enough
+            began = self.starts.pop(0)
+            if error is None:
+                self.took.append(time.time() - began)
         if isinstance(error, RunBusy):
             self.busy += 1
             print(f"run {folder} skipped: {error}", flush=True)
         elif error is not None:
             self.failures += 1
             print(f"run {folder} failed: {error}", flush=True)
-        queued = self.total - self.done - self.running
-        if queued > 0:
+        if self.queued() > 0:
             self.running += 1  # the next queued run takes the freed slot
-            queued -= 1
+            self.starts.append(time.time())
         self.bar.update()
+        self._show(folder)
+
+    def queued(self) -> int:
+        return self.total - self.done - self.running
+
+    def eta(self) -> tuple[float, str] | None:
+        """Seconds left for the whole plan, and what the estimate rests on."""
+        now, left = time.time(), self.total - self.done
+        if self.took:
+            times = [sum(self.took) / len(self.took)] * left
+            basis = f"from the {len(self.took)} run(s) finished here"
+        elif self.estimate:
+            times = self.estimate[self.done :] or [0.0]
+            basis = "from the committed twins' times"
+        else:
+            return None
+        # the running runs first (what they have left), then the queue, slot by slot
+        ran = sorted(now - s for s in self.starts)[::-1]
+        rest = [max(0.0, t - r) for t, r in zip(times, ran, strict=False)]
+        rest += times[len(rest) : left]
+        slots = max(1, self.running)
+        return cost.makespan(rest, slots) if rest else 0.0, basis
+
+    def line(self, folder: Path | None) -> str:
+        eta = self.eta()
+        when = "ETA unknown (no run finished yet, no committed twin)" if eta is None else (
+            f"protocol ETA {_span(eta[0])} ({eta[1]})")  # fmt: skip
+        done = f"{self.done}/{self.total} runs finished"
+        tail = f" ({folder})" if folder is not None else ""
+        return f"{self.label}: {done}, {self.running} running, {self.queued()} queued; {when}{tail}"
+
+    def _show(self, folder: Path | None) -> None:
         if self.bar.disable:
-            eta = (time.time() - self.t0) / self.done * (self.total - self.done)
-            print(f"{self.label}: {self.done}/{self.total} finished, {self.running} running, "
-                  f"{queued} queued; ETA {eta / 60:.0f} min ({folder})", flush=True)  # fmt: skip
+            print(self.line(folder), flush=True)
+        else:
+            eta = self.eta()
+            self.bar.set_postfix_str("" if eta is None else f"ETA {_span(eta[0])}")
 
     def close(self) -> int:
         """1 if a run failed; ``BUSY_EXIT`` if runs were left to another driver (so that
@@ -123,6 +169,10 @@ class Progress:
             print(f"{self.label}: {self.busy} run(s) were being trained by another driver; "
                   "run the command again once it is done")  # fmt: skip
         return 1 if self.failures else BUSY_EXIT if self.busy else 0
+
+
+def _span(seconds: float) -> str:
+    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
 
 
 BUSY_EXIT = 3
