@@ -11,7 +11,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from reproduce.cli import main_all
+from reproduce.cli import main, main_all
 from reproduce.protocol import EXPERIMENTS, METHODS, SEEDS
 from reproduce.run import cost
 from reproduce.studies.protocol import commands
@@ -97,3 +97,60 @@ def test_reproduce_all_refuses_a_missing_committed_folder_by_name(tmp_path, caps
     assert main_all(["--quick", "--seeds", "0", "--results", str(tmp_path / "r"),
                      "--against", str(tmp_path / "nowhere"), "--no-tensorboard"]) == 2  # fmt: skip
     assert "--against" in capsys.readouterr().err
+
+
+def _copy_seeds(to: Path, seeds: dict[str, tuple[int, ...]]) -> None:
+    for group, picked in seeds.items():
+        for seed in picked:
+            src = ROOT / "results" / "runs" / group / f"seed{seed}"
+            shutil.copytree(src, to / "runs" / group / f"seed{seed}")
+
+
+def test_a_one_seed_rerun_ends_not_testable_and_a_three_seed_one_testable(tmp_path):
+    """``make run RUN_ARGS="--seeds 0"``'s comparison (the committed seed-0 runs stand
+    for its runs: the comparison reads files): one seed per group cannot flag a shift,
+    so the screen ends "not testable", not "CONSISTENT"; three seeds of a group can, and
+    the verdict covers that group and names the others."""
+    groups = [f"{e}/{m}" for e in EXPERIMENTS for m in METHODS]
+    _copy_seeds(tmp_path / "one", {g: (0,) for g in groups})
+    screen = reruns.rerun_step(tmp_path / "one", ROOT / "results")
+    first = screen.splitlines()[0]
+    assert first.endswith(": NOT TESTABLE WITH 1 SEED(S)") and "CONSISTENT" not in screen
+    rows = [t for t in screen.splitlines() if t.startswith("  ")]
+    assert len(rows) > len(groups) and all("not testable with 1 seed(s)" in t for t in rows)
+    assert "cannot flag any shift" in screen
+    written = (tmp_path / "one" / reruns.RERUN_FILE).read_text()
+    assert written.startswith("# Rerun against the committed runs: **not testable with 1 seed")
+    one = ["compare-rerun", str(tmp_path / "one"), "--results", str(ROOT / "results")]
+    assert main(one) == 0  # not a failure (and not a pass: the screen says so)
+
+    _copy_seeds(tmp_path / "three", {"tracking/maddpg": (0, 1, 2), "tracking/mptnce": (0,)})
+    screen = reruns.rerun_step(tmp_path / "three", ROOT / "results")
+    assert screen.splitlines()[0].endswith(
+        ": CONSISTENT; not testable: runs/tracking/mptnce (with 1 seed(s))")  # fmt: skip
+    assert "standard errors" in screen and "0 of 12 rows differ" in screen
+
+
+def test_the_protocol_progress_says_runs_done_of_total_and_its_eta(monkeypatch, capsys):
+    """One line at the start and per finished run: runs done / total, running, queued, and
+    the whole plan's ETA: from the committed twins' times before a run has finished, then
+    from the runs measured here (what the running ones have left, then the queue)."""
+    from reproduce.run import launch
+    from reproduce.run.config import ExperimentConfig, quick
+
+    clock = [1000.0]
+    monkeypatch.setattr(launch.time, "time", lambda: clock[0])
+    cfg = quick(ExperimentConfig(experiment="tracking", method="maddpg", seed=0))
+    progress = launch.Progress("protocol", 4, estimate=[600.0] * 4)
+    progress.started(2)  # two slots: 2 x 600 s each
+    first = "protocol: 0/4 runs finished, 2 running, 2 queued; protocol ETA 20 min"
+    assert capsys.readouterr().out == first + " (from the committed twins' times)\n"
+    clock[0] += 300.0  # the first run took 300 s, not 600: the second has 0 left, then 2 x 300
+    progress.finished(cfg, Path("r"), None)
+    line = capsys.readouterr().out
+    assert line.startswith("protocol: 1/4 runs finished, 2 running, 1 queued; protocol ETA "
+                           "5 min (from the 1 run(s) finished here) (r/runs/tracking")  # fmt: skip
+    assert progress.close() == 0
+    unknown = launch.Progress("protocol", 2)
+    unknown.started(1)
+    assert "ETA unknown (no run finished yet, no committed twin)" in capsys.readouterr().out

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import active_children, get_context
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from ..store.lock import RunBusy
 from ..store.runfolder import folder_state, read_manifest, run_folder
-from . import cost
+from . import cost, stopping
 from .config import ExperimentConfig
 from .process import check_device
 from .worker import call_group, pool_worker_init
@@ -61,33 +62,36 @@ def run_all(
         return 0
     if launcher == "local":  # under Ray the cluster's size decides, not this machine's
         print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
-    progress = Progress(label, len(todo))
     groups = lockstep_groups(todo, jobs if launcher == "local" else len(todo), lockstep)
-    if launcher == "ray":
-        from .launch_ray import run_ray
+    # the ETA before a run has finished: the committed twins' times (none under Ray:
+    # another cluster's speed), a lockstep run's times its group's size (it shares its
+    # process; an upper bound: lockstep takes less a seed)
+    estimate = None
+    if launcher == "local":
+        sizes = [len(g) for g in groups for _ in g]
+        times = cost.run_times([c for g in groups for c, _ in g])
+        estimate = None if times is None else [t * n for t, n in zip(times, sizes, strict=True)]
+    progress = Progress(label, len(todo), estimate)
+    # a driver that trains in-process stops its run at a checkpoint; one that waits for
+    # workers or Ray tasks leaves the wait at once to pass the stop on (stopping.py)
+    in_process = launcher == "local" and jobs == 1
+    try:
+        with stopping.handled(raising=not in_process):
+            if launcher == "ray":
+                from .launch_ray import run_ray
 
-        run_ray(groups, progress, address)
-    elif jobs == 1:
-        for group in groups:
-            progress.started(len(group))
-            cfgs, root = [c for c, _ in group], group[0][1]
-            for cfg, error in zip(cfgs, call_group(cfgs, root, True), strict=True):
-                progress.finished(cfg, root, error)
-    else:
-        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
-                                 initializer=pool_worker_init) as pool:  # fmt: skip
-            futures = {
-                pool.submit(call_group, [c for c, _ in g], g[0][1], False): g for g in groups
-            }
-            progress.started(sum(len(g) for g in groups[:jobs]))
-            try:
-                for fut in as_completed(futures):
-                    for (cfg, root), error in zip(futures[fut], fut.result(), strict=True):
-                        progress.finished(cfg, root, error)
-            except KeyboardInterrupt:
-                stop_pool(pool)
-                progress.bar.close()
-                raise
+                run_ray(groups, progress, address)
+            elif in_process:
+                for group in groups:
+                    progress.started(len(group))
+                    cfgs, root = [c for c, _ in group], group[0][1]
+                    for cfg, error in zip(cfgs, call_group(cfgs, root, True), strict=True):
+                        progress.finished(cfg, root, error, next_starts=False)
+            else:
+                _run_pool(groups, jobs, progress)
+    except KeyboardInterrupt:  # stopping.Stopped too
+        progress.bar.close()
+        raise
     return progress.close()
 
 
@@ -96,11 +100,13 @@ MAX_LOCKSTEP = 10
 1e5 transitions), and the protocol's 10 seeds of a config fit."""
 
 
-def lockstep_groups(todo: list, slots: int, lockstep: bool = True) -> list[list]:
+def lockstep_groups(
+    todo: list, slots: int, lockstep: bool = True, most: int = MAX_LOCKSTEP
+) -> list[list]:
     """The ``(config, root)`` pairs of ``todo`` as the work of one process each: the seeds
     of one config (same root, configs equal but for the seed) together, in plan order, at
-    most ``MAX_LOCKSTEP`` a group; a group is halved while there are fewer groups than
-    ``slots`` so that every process slot gets work. ``lockstep=False``: one run a group."""
+    most ``most`` a group; a group is halved while there are fewer groups than ``slots``
+    so that every process slot gets work. ``lockstep=False``: one run a group."""
     if not lockstep:
         return [[item] for item in todo]
     by_key: dict = {}
@@ -111,7 +117,7 @@ def lockstep_groups(todo: list, slots: int, lockstep: bool = True) -> list[list]
         by_key.setdefault((str(root), shared), []).append((cfg, root))
     groups = []
     for members in by_key.values():
-        groups += [members[i : i + MAX_LOCKSTEP] for i in range(0, len(members), MAX_LOCKSTEP)]
+        groups += [members[i : i + most] for i in range(0, len(members), most)]
     while len(groups) < slots and max(len(g) for g in groups) > 1:
         big = max(range(len(groups)), key=lambda i: len(groups[i]))
         g = groups.pop(big)
@@ -120,39 +126,84 @@ def lockstep_groups(todo: list, slots: int, lockstep: bool = True) -> list[list]
 
 
 class Progress:
-    """The protocol's progress (runs finished, running, queued; ETA): a bar in a terminal,
-    plain lines otherwise (Docker logs, ``make run > log``)."""
+    """The protocol's progress: one line per finished run (runs done / total, running,
+    queued, the protocol's ETA), or a bar with the same numbers where a terminal shows it
+    (``tqdm``; plain lines in Docker logs, CI, ``make run > log``). The ETA is the
+    makespan of what is left on the slots in use: each run taking the mean time of the
+    runs finished so far, or, before one has, its committed twin's time
+    (``cost.run_times``; none where no run has a twin)."""
 
-    def __init__(self, label: str, total: int) -> None:
+    def __init__(self, label: str, total: int, estimate: list[float] | None = None) -> None:
         from tqdm import tqdm
 
-        self.label, self.total = label, total
+        self.label, self.total, self.estimate = label, total, estimate
         self.done = self.running = self.failures = self.busy = 0
-        self.t0 = time.time()
+        self.starts: list[float] = []  # start times of the running runs, oldest first
+        self.took: list[float] = []  # wall times of the runs finished here
         self.bar = tqdm(total=total, desc=label, unit="run", disable=None)
 
     def started(self, n: int = 1) -> None:
         self.running += n
+        self.starts += [time.time()] * n
+        self._show(None)
 
-    def finished(self, cfg, root, error: Exception | None) -> None:
+    def finished(self, cfg, root, error: Exception | None, next_starts: bool = True) -> None:
+        """A run ended; ``next_starts``: a queued run takes its slot (the pool), not where
+        the caller reports the next group's start itself."""
         folder = run_folder(root, cfg)
         self.done += 1
         self.running = max(0, self.running - 1)
+        if self.starts:  # the pool hands out runs in order: the oldest start is near enough
+            began = self.starts.pop(0)
+            if error is None:
+                self.took.append(time.time() - began)
         if isinstance(error, RunBusy):
             self.busy += 1
             print(f"run {folder} skipped: {error}", flush=True)
         elif error is not None:
             self.failures += 1
             print(f"run {folder} failed: {error}", flush=True)
-        queued = self.total - self.done - self.running
-        if queued > 0:
+        if next_starts and self.queued() > 0:
             self.running += 1  # the next queued run takes the freed slot
-            queued -= 1
+            self.starts.append(time.time())
         self.bar.update()
+        self._show(folder)
+
+    def queued(self) -> int:
+        return self.total - self.done - self.running
+
+    def eta(self) -> tuple[float, str] | None:
+        """Seconds left for the whole plan, and what the estimate rests on."""
+        now, left = time.time(), self.total - self.done
+        if self.took:
+            times = [sum(self.took) / len(self.took)] * left
+            basis = f"from the {len(self.took)} run(s) finished here"
+        elif self.estimate:
+            times = self.estimate[self.done :] or [0.0]
+            basis = "from the committed twins' times"
+        else:
+            return None
+        # the running runs first (what they have left), then the queue, slot by slot
+        ran = sorted(now - s for s in self.starts)[::-1]
+        rest = [max(0.0, t - r) for t, r in zip(times, ran, strict=False)]
+        rest += times[len(rest) : left]
+        slots = max(1, self.running)
+        return cost.makespan(rest, slots) if rest else 0.0, basis
+
+    def line(self, folder: Path | None) -> str:
+        eta = self.eta()
+        when = "ETA unknown (no run finished yet, no committed twin)" if eta is None else (
+            f"protocol ETA {_span(eta[0])} ({eta[1]})")  # fmt: skip
+        done = f"{self.done}/{self.total} runs finished"
+        tail = f" ({folder})" if folder is not None else ""
+        return f"{self.label}: {done}, {self.running} running, {self.queued()} queued; {when}{tail}"
+
+    def _show(self, folder: Path | None) -> None:
         if self.bar.disable:
-            eta = (time.time() - self.t0) / self.done * (self.total - self.done)
-            print(f"{self.label}: {self.done}/{self.total} finished, {self.running} running, "
-                  f"{queued} queued; ETA {eta / 60:.0f} min ({folder})", flush=True)  # fmt: skip
+            print(self.line(folder), flush=True)
+        else:
+            eta = self.eta()
+            self.bar.set_postfix_str("" if eta is None else f"ETA {_span(eta[0])}")
 
     def close(self) -> int:
         """1 if a run failed; ``BUSY_EXIT`` if runs were left to another driver (so that
@@ -162,6 +213,12 @@ class Progress:
             print(f"{self.label}: {self.busy} run(s) were being trained by another driver; "
                   "run the command again once it is done")  # fmt: skip
         return 1 if self.failures else BUSY_EXIT if self.busy else 0
+
+
+def _span(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
 
 
 BUSY_EXIT = 3
@@ -197,14 +254,51 @@ def status(plan: list, results: Path) -> int:
     return 0
 
 
-def stop_pool(pool) -> None:
-    """On Ctrl-C in the driver: no queued run starts, and the running ones stop now (each
-    resumes from its last checkpoint; the atomic writer leaves at most a temp file, the
-    run lock goes with the process), whether the signal reached the whole process group
-    (a terminal) or the driver alone (``kill -INT``, a container without a terminal)."""
+def _run_pool(groups: list, jobs: int, progress: Progress) -> None:
+    """Each group (``lockstep_groups``) a task of the pool; each run reported as its
+    group's task finishes."""
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
+                             initializer=pool_worker_init) as pool:  # fmt: skip
+        try:
+            futures = {
+                pool.submit(call_group, [c for c, _ in g], g[0][1], False): g for g in groups
+            }
+            progress.started(sum(len(g) for g in groups[:jobs]))
+            for fut in as_completed(futures):
+                for (cfg, root), error in zip(futures[fut], fut.result(), strict=True):
+                    progress.finished(cfg, root, error)
+        except KeyboardInterrupt as err:  # stopping.Stopped, or Ctrl-C before its handler
+            stop_pool(pool, getattr(err, "signum", signal.SIGINT))
+            raise
+
+
+STOP_WAIT_S = 60.0
+"""How long a stopped driver waits for its workers' checkpoints (a --quick run's take
+milliseconds, a full run's, with its replay memory, seconds)."""
+
+
+def stop_pool(pool, sig: int = signal.SIGINT, wait_s: float = STOP_WAIT_S) -> None:
+    """On SIGINT or SIGTERM to the driver: no queued run starts, and each running run
+    checkpoints at the episode it reached and stops (``stopping.py``), whether the
+    signal reached the whole process group (a terminal, ``docker stop`` through tini) or
+    the driver alone (``kill PID``, ``kill -INT``): the driver passes it on to every
+    worker (one that had it already ignores it), then waits up to ``wait_s`` for them
+    to exit (further signals are absorbed: make and tini may each send one). A worker
+    still alive then is terminated (it resumes from its last checkpoint; the atomic
+    writer leaves at most a temp file, the run lock goes with the process). No worker
+    outlives the driver."""
     workers = active_children()
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in workers:
-        proc.terminate()
+        try:
+            os.kill(proc.pid, sig)
+        except ProcessLookupError:  # exited already
+            pass
+    deadline = time.time() + wait_s
+    for proc in workers:
+        proc.join(max(0.0, deadline - time.time()))
+    for proc in workers:
+        if proc.is_alive():
+            proc.terminate()
     for proc in workers:
         proc.join(timeout=30)

@@ -73,13 +73,20 @@ def run_ray(groups: list, progress, address: str | None = None) -> None:
         ref = task.options(**opts).remote(cfgs, str(Path(root).resolve()))
         pending[ref] = group
     progress.started(sum(len(g) for g in groups[: max(1, slots)]))
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        for ref in ready:
-            group = pending.pop(ref)
-            try:
-                errors = ray.get(ref)
-            except Exception as err:  # noqa: BLE001 (the worker died more than MAX_RETRIES times)
-                errors = [RuntimeError(f"{type(err).__name__}: {err}")] * len(group)
-            for (cfg, root), error in zip(group, errors, strict=True):
-                progress.finished(cfg, root, error)
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                group = pending.pop(ref)
+                try:
+                    errors = ray.get(ref)
+                except Exception as err:  # noqa: BLE001 (died more than MAX_RETRIES times)
+                    errors = [RuntimeError(f"{type(err).__name__}: {err}")] * len(group)
+                for (cfg, root), error in zip(group, errors, strict=True):
+                    progress.finished(cfg, root, error)
+    except KeyboardInterrupt:  # stopping.Stopped: no queued task starts
+        # a running task is interrupted, not checkpointed at the episode it reached (Ray's
+        # cancel raises inside it): it resumes from its last periodic checkpoint
+        for ref in pending:
+            ray.cancel(ref)
+        raise

@@ -39,7 +39,7 @@ from ..store.runfolder import (
     save_returns,
     teams_of,
 )
-from . import tensorboard_log
+from . import stopping, tensorboard_log
 from .checkpoint import RunState, save_torch
 from .config import ExperimentConfig
 from .evaluate import evaluate
@@ -78,7 +78,9 @@ def train(
     """Train (or resume, or skip) one run; returns its folder.
 
     ``stop_after`` ends the process-equivalent of an interrupt after that many episodes of
-    this call (tests use it to prove that resuming gives the same result).
+    this call (tests use it to prove that resuming gives the same result). A SIGINT or
+    SIGTERM handled by ``stopping`` ends it the same way at the end of the episode
+    iteration it arrived in, then raises ``stopping.Stopped``.
     """
     folder, outcome = train_group([cfg], results, progress, stop_after)[0]
     if outcome is not None:
@@ -213,7 +215,9 @@ def run_loop(seats, env, results, curves, evaluate_fn, progress, stop_after, sta
                 periodic = evaluate_fn(s.agent, s.cfg, cfg.eval_episodes)
                 s.state.evals.append({"episode": after, **periodic})
                 board.evaluation(after, s.state.evals[-1])
-            if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
+        interrupted |= stopping.requested() and unfinished  # SIGINT / SIGTERM: stop here
+        if (_crossed(before, after, cfg.checkpoint_every) and unfinished) or interrupted:
+            for k, s in enumerate(seats):
                 s.state.wall_s = wall(k)
                 s.state.checkpoint(s.folder, s.agent, s.rng)
         if bar is not None:
@@ -224,6 +228,7 @@ def run_loop(seats, env, results, curves, evaluate_fn, progress, stop_after, sta
                 bar.close()
             for board in boards:
                 board.close()
+            stopping.check()  # raises Stopped after the signal's checkpoint
             return
     if bar is not None:
         bar.close()

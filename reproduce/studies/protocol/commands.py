@@ -92,7 +92,7 @@ def _overrides(args) -> dict:
 
 
 def handle_train(args) -> int:
-    from ...run import worker
+    from ...run import stopping, worker
 
     overrides = _overrides(args)
     if (args.env is None) == (args.experiment is None):
@@ -102,18 +102,18 @@ def handle_train(args) -> int:
     else:
         from .plan import resolve
     spec = args.env or args.experiment
-    if args.seeds is None:
-        print(worker.train_one(resolve(spec, args.method, args.seed, args.quick, overrides),
-                               args.results))  # fmt: skip
-        return 0
+    with stopping.handled():  # SIGINT / SIGTERM: a checkpoint at the episode reached
+        if args.seeds is None:
+            cfg = resolve(spec, args.method, args.seed, args.quick, overrides)
+            print(worker.train_one(cfg, args.results))
+            return 0
+        cfgs = [resolve(spec, args.method, s, args.quick, overrides) for s in args.seeds]
+        outcome = worker.call_group(cfgs, args.results, True)
     from ...store.runfolder import run_folder
 
-    cfgs = [resolve(spec, args.method, s, args.quick, overrides) for s in args.seeds]
-    failed = 0
-    for cfg, error in zip(cfgs, worker.call_group(cfgs, args.results, True), strict=True):
+    for cfg, error in zip(cfgs, outcome, strict=True):
         print(run_folder(args.results, cfg) if error is None else f"seed {cfg.seed}: {error}")
-        failed += error is not None
-    return 1 if failed else 0
+    return 1 if any(e is not None for e in outcome) else 0
 
 
 def _plan(args) -> list:
