@@ -41,8 +41,8 @@ def handle_verify_run(args) -> int:
 
 def add_compare_rerun(sub):
     p = sub.add_parser("compare-rerun", help="a rerun results folder against the "
-                       "committed runs of the same configs (markdown; exit 0 consistent, "
-                       "1 differs)")  # fmt: skip
+                       "committed runs of the same configs (markdown; exit 1 differs, "
+                       "0 consistent or not testable with so few seeds)")  # fmt: skip
     p.add_argument("other", type=Path, help="the rerun's results folder")
     cli_args.results(p, "the committed results folder")
     p.add_argument("--out", type=Path, default=None, help="also write the markdown here")
