@@ -103,6 +103,7 @@ def main_all(argv: list[str] | None = None) -> int:
     extra += ["--no-tensorboard"] if args.no_tensorboard else []
     extra += ["--launcher", args.launcher] + (["--address", args.address] if args.address else [])
     extra += ["--no-lockstep"] if args.no_lockstep else []
+    extra += ["--lockstep-seeds", str(args.lockstep_seeds)] if args.lockstep_seeds else []
     after = ("figures", "tables", "render", "compare")  # the README links what render drew
     steps = [["all", "--jobs", str(args.jobs), *base, *seeds, *extra]]
     steps += [[name, "--results", str(args.results)] for name in after]

@@ -108,6 +108,18 @@ def launcher(p) -> None:
     p.add_argument("--no-lockstep", action="store_true",
                    help="one process per run (default: the seeds of a config train in "
                         "lockstep in one process, each with its single run's bits)")  # fmt: skip
+    p.add_argument("--lockstep-seeds", type=positive, default=None, metavar="N",
+                   help="at most N seeds in lockstep a process (default 10)")  # fmt: skip
+
+
+def lockstep(args) -> bool | int:
+    """``run_all``'s ``lockstep``: False (``--no-lockstep``), at most N seeds a process
+    (``--lockstep-seeds N``) or True (the default size)."""
+    if args.no_lockstep and args.lockstep_seeds is not None:
+        raise SystemExit("--no-lockstep and --lockstep-seeds exclude each other")
+    if args.no_lockstep:
+        return False
+    return True if args.lockstep_seeds is None else args.lockstep_seeds
 
 
 def training(p) -> None:

@@ -171,3 +171,17 @@ def test_the_launcher_groups_a_configs_seeds_and_fills_every_slot(tmp_path):
     assert lockstep_groups(plan, slots=2, lockstep=False) == [[p] for p in plan]
     many = [(_cfg(seed=s), tmp_path) for s in range(MAX_LOCKSTEP + 3)]
     assert [len(g) for g in lockstep_groups(many, slots=1)] == [MAX_LOCKSTEP, 3]
+    # at most 5 a process: every config's seeds 0-4 come before any config's seeds 5-9
+    blocks = lockstep_groups(plan, slots=2, most=5)
+    assert [sorted(c.seed for c, _ in g) for g in blocks] == [[0, 1, 2, 3, 4]] * 4 + [
+        [5, 6, 7, 8, 9]
+    ] * 4
+    assert [(g[0][0].experiment, g[0][0].method) for g in blocks[:4]] == [
+        ("prediction", "maddpg"), ("prediction", "mptnce"),
+        ("tracking", "maddpg"), ("tracking", "mptnce"),
+    ]  # fmt: skip
+
+
+def test_lockstep_flags_exclude_each_other():
+    with pytest.raises(SystemExit, match="--no-lockstep and --lockstep-seeds exclude each other"):
+        main(["all", "--quick", "--no-lockstep", "--lockstep-seeds", "2", "--jobs", "1"])

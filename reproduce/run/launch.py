@@ -34,14 +34,14 @@ def run_all(
     label: str = "protocol",
     launcher: str = "local",
     address: str | None = None,
-    lockstep: bool = True,
+    lockstep: bool | int = True,
 ) -> int:
     """Train every run of ``plan`` not yet finished: ``jobs`` local processes at a time, or
     one Ray task per process's work (``launcher="ray"``, ``reproduce/run/launch_ray.py``).
-    With ``lockstep`` the seeds of one config train in one process (``lockstep_groups``),
-    else one process per run. A plan item is a config (trained under ``results``) or a
-    ``(config, results_root)`` pair. A run that another driver is training (its folder's
-    lock is held) is skipped, not failed."""
+    With ``lockstep`` the seeds of one config train in one process (``lockstep_groups``;
+    an integer: at most that many a process), else one process per run. A plan item is
+    a config (trained under ``results``) or a ``(config, results_root)`` pair. A run that
+    another driver is training (its folder's lock is held) is skipped, not failed."""
     from .train import prepare
 
     if address and launcher != "ray":
@@ -62,7 +62,9 @@ def run_all(
         return 0
     if launcher == "local":  # under Ray the cluster's size decides, not this machine's
         print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
-    groups = lockstep_groups(todo, jobs if launcher == "local" else len(todo), lockstep)
+    most = MAX_LOCKSTEP if lockstep is True else max(1, int(lockstep))
+    slots = jobs if launcher == "local" else len(todo)
+    groups = lockstep_groups(todo, slots, lockstep is not False, most)
     # the ETA before a run has finished: the committed twins' times (none under Ray:
     # another cluster's speed), a lockstep run's times its group's size (it shares its
     # process; an upper bound: lockstep takes less a seed)
@@ -104,9 +106,12 @@ def lockstep_groups(
     todo: list, slots: int, lockstep: bool = True, most: int = MAX_LOCKSTEP
 ) -> list[list]:
     """The ``(config, root)`` pairs of ``todo`` as the work of one process each: the seeds
-    of one config (same root, configs equal but for the seed) together, in plan order, at
-    most ``most`` a group; a group is halved while there are fewer groups than ``slots``
-    so that every process slot gets work. ``lockstep=False``: one run a group."""
+    of one config (same root, configs equal but for the seed) together, at most ``most``
+    a group; a group is halved while there are fewer groups than ``slots`` so that every
+    process slot gets work. Groups come block by block: every config's first ``most``
+    seeds, then every config's next ones, so that an unfinished plan covers its configs
+    with the same seeds (as the protocol's seed-by-seed order does). ``lockstep=False``:
+    one run a group, in plan order."""
     if not lockstep:
         return [[item] for item in todo]
     by_key: dict = {}
@@ -115,9 +120,8 @@ def lockstep_groups(
         paper = isinstance(cfg, ExperimentConfig)
         shared = cfg.with_overrides({"seed": 0}).hash() if paper else id(cfg)
         by_key.setdefault((str(root), shared), []).append((cfg, root))
-    groups = []
-    for members in by_key.values():
-        groups += [members[i : i + most] for i in range(0, len(members), most)]
+    chunks = [[m[i : i + most] for i in range(0, len(m), most)] for m in by_key.values()]
+    groups = [c[i] for i in range(max(map(len, chunks))) for c in chunks if i < len(c)]
     while len(groups) < slots and max(len(g) for g in groups) > 1:
         big = max(range(len(groups)), key=lambda i: len(groups[i]))
         g = groups.pop(big)

@@ -36,4 +36,4 @@ def handle_study(args, plan, table, allowed: tuple[str, ...], only_field: str) -
     if args.step == "status":
         return status(runs, args.results)
     return run_all(runs, args.results, args.jobs, args.command, args.launcher, args.address,
-                   not args.no_lockstep)  # fmt: skip
+                   cli_args.lockstep(args))  # fmt: skip

@@ -48,9 +48,9 @@ def handle_calibrate(args) -> int:
         if step == "protocol-status":
             return status(plan, results)
         return run_all(plan, results, args.jobs, "calibrated protocol", args.launcher,
-                       args.address, not args.no_lockstep)  # fmt: skip
+                       args.address, cli_args.lockstep(args))  # fmt: skip
     plan = calibration.training_plan(results)
     if step == "status":
         return status(plan, results)
     return run_all(plan, results, args.jobs, "calibration", args.launcher, args.address,
-                   not args.no_lockstep)  # fmt: skip
+                   cli_args.lockstep(args))  # fmt: skip

@@ -151,7 +151,7 @@ def handle_all(args) -> int:
     return run_all(_plan(args), args.results, args.jobs,
                    label="protocol" if args.env is None else "env runs",
                    launcher=args.launcher, address=args.address,
-                   lockstep=not args.no_lockstep)  # fmt: skip
+                   lockstep=cli_args.lockstep(args))  # fmt: skip
 
 
 def handle_status(args) -> int:
