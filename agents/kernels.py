@@ -15,6 +15,7 @@ with their exact twins and judges the difference statistically.
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 
 import torch
 from torch import Tensor
@@ -31,6 +32,23 @@ def mode() -> str:
     if value not in MODES:
         raise ValueError(f"{ENV} must be one of {MODES}, got {value!r}")
     return value
+
+
+@contextmanager
+def using(value: str):
+    """This process in kernel mode ``value`` inside the block (``verify-run`` retrains a run
+    in the mode it was trained in)."""
+    if value not in MODES:
+        raise ValueError(f"kernel mode must be one of {MODES}, got {value!r}")
+    before = os.environ.get(ENV)
+    os.environ[ENV] = value
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = before
 
 
 class _ThinHead(torch.autograd.Function):

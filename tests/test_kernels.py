@@ -67,3 +67,22 @@ def test_a_fast_run_keeps_its_config_hash_and_records_the_mode(tmp_path, monkeyp
     assert mf["kernels"] == ["fast"] and me["kernels"] == ["exact"]
     # the learner ran the fast products: its learn statistics are not the exact run's bits
     assert (fast / "learn.npz").read_bytes() != (exact / "learn.npz").read_bytes()
+
+
+def test_verify_run_retrains_a_fast_run_with_fast_kernels(tmp_path, monkeypatch):
+    from reproduce.studies.reruns.verify_run import verify
+
+    monkeypatch.setenv(kernels.ENV, "exact")
+    args = ["train", "--experiment", "tracking", "--method", "maddpg", "--quick"]
+    assert main([*args, "--kernels", "fast", "--results", str(tmp_path)]) == 0
+    monkeypatch.setenv(kernels.ENV, "exact")
+    folder = run_folder(tmp_path, quick(ExperimentConfig(experiment="tracking", method="maddpg")))
+    assert verify(folder, episodes=40)["identical"]
+    assert kernels.mode() == "exact"  # the process's own mode is back
+    # the same run said to be exact is not retrained to its bytes (the mode matters)
+    manifest = folder / "manifest.json"
+    manifest.write_text(
+        manifest.read_text().replace('"kernels": [\n    "fast"', '"kernels": [\n    "exact"')
+    )
+    assert json.loads(manifest.read_text())["kernels"] == ["exact"]
+    assert not verify(folder, episodes=40)["identical"]

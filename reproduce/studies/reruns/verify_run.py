@@ -83,6 +83,8 @@ def verify(folder: Path, episodes: int | None = None, scratch: Path | None = Non
     """Retrain ``folder``'s run for ``episodes`` (default ``default_episodes``) into
     ``scratch`` (a temporary folder by default) and compare its returns with the committed
     ones; returns the comparison and both machines' hardware and versions."""
+    from agents import kernels
+
     from ...run.train import provenance, train
 
     folder = Path(folder)
@@ -92,9 +94,12 @@ def verify(folder: Path, episodes: int | None = None, scratch: Path | None = Non
     if not 1 <= n <= committed.shape[0]:
         raise ValueError(f"--episodes must be in [1, {committed.shape[0]}] for {folder}, got {n}")
     short = dataclasses.replace(cfg, episodes=n)
+    # the kernels its first sitting trained with (runs before them: exact)
+    mode = (read_manifest(folder).get("kernels") or ["exact"])[0]
     with tempfile.TemporaryDirectory(prefix="verify-run-") as tmp:
         results = Path(scratch) if scratch is not None else Path(tmp)
-        with contextlib.redirect_stdout(sys.stderr):  # progress lines; stdout is the verdict
+        # progress lines to stderr: stdout is the verdict
+        with contextlib.redirect_stdout(sys.stderr), kernels.using(mode):
             out_folder = train(short, results, progress=False)
         rerun = np.asarray(load_run(out_folder).returns)
     return {
