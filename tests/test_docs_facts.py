@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import functools
 import re
-import subprocess
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
+
+from tests.git_history import git, require_history
 
 ROOT = Path(__file__).resolve().parents[1]
 SKIP = {".venv", ".parl-venv", ".git", "out", "__pycache__", ".pytest_cache", ".ruff_cache"}
@@ -130,19 +131,9 @@ def test_every_decision_id_range_is_reproducibilitys():
 
 
 # ------------------------------------------------------------------ pre-registrations -
-def _git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=ROOT, check=True, capture_output=True,
-                          text=True).stdout.strip()  # fmt: skip
-
-
 @pytest.fixture(scope="module")
 def history():
-    try:
-        shallow = _git("rev-parse", "--is-shallow-repository")
-    except (OSError, subprocess.CalledProcessError):
-        pytest.skip("no git history here (an exported tree)")
-    if shallow != "false":
-        pytest.skip("a shallow clone: the commits that added the headings are not all here")
+    require_history()
 
 
 DATED = re.compile(r"^## (.+?) \((\d{4}-\d\d-\d\d)(?:, (\d\d:\d\d) UTC)?\)", re.M)
@@ -156,10 +147,10 @@ def _stated(date: str, time: str | None) -> datetime:
 
 def _added(path: str, heading: str) -> tuple[str, datetime]:
     """The first commit whose change to ``path`` added ``heading``, and its time."""
-    shas = _git("log", "--reverse", "--format=%H", "-S", heading, "--", path).split()
+    shas = git("log", "--reverse", "--format=%H", "-S", heading, "--", path).split()
     if not shas:  # not committed yet: the commit that adds it is dated after the heading
         return "", datetime.now(UTC)
-    return shas[0], datetime.fromisoformat(_git("show", "-s", "--format=%cI", shas[0]))
+    return shas[0], datetime.fromisoformat(git("show", "-s", "--format=%cI", shas[0]))
 
 
 def test_each_dated_heading_of_a_preregistration_is_not_after_its_commit(history):

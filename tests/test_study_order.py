@@ -16,24 +16,16 @@ from pathlib import Path
 
 import pytest
 
+from tests.git_history import git, require_history
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
 REPRO = " ".join((ROOT / "REPRODUCIBILITY.md").read_text().split())
 
 
-def _git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=ROOT, check=True, capture_output=True,
-                          text=True).stdout.strip()  # fmt: skip
-
-
 @pytest.fixture(scope="module")
 def history():
-    try:
-        shallow = _git("rev-parse", "--is-shallow-repository")
-    except (OSError, subprocess.CalledProcessError):
-        pytest.skip("no git history here (an exported tree)")
-    if shallow != "false":
-        pytest.skip("a shallow clone: the commits these statements name are not all here")
+    require_history()
 
 
 def _time(text: str) -> datetime:
@@ -41,20 +33,20 @@ def _time(text: str) -> datetime:
 
 
 def _commit(rev: str) -> tuple[str, datetime]:
-    sha, when = _git("show", "-s", "--format=%H %cI", rev).split()
+    sha, when = git("show", "-s", "--format=%H %cI", rev).split()
     return sha, _time(when)
 
 
 def _added(path: str) -> tuple[str, datetime]:
     """The commit that added ``path``, and its time."""
-    (sha,) = _git("log", "--diff-filter=A", "--format=%H", "--", path).split()
+    (sha,) = git("log", "--diff-filter=A", "--format=%H", "--", path).split()
     return _commit(sha)
 
 
 def _first_with(text: str, path: str) -> tuple[str, datetime]:
     """The first commit whose change to ``path`` (under any of its names) added ``text``."""
-    names = set(_git("log", "--follow", "--name-only", "--format=", "--", path).split())
-    sha = _git("log", "--reverse", "--format=%H", "-S", text, "--", *names).split()[0]
+    names = set(git("log", "--follow", "--name-only", "--format=", "--", path).split())
+    sha = git("log", "--reverse", "--format=%H", "-S", text, "--", *names).split()[0]
     return _commit(sha)
 
 
@@ -73,7 +65,7 @@ def test_the_calibration_was_preregistered_before_its_first_run(history):
     (named, first) = re.findall(r"committed in (\w+) before the first calibration run \((\w+)\)",
                                 REPRO)[0]  # fmt: skip
     assert sha.startswith(named)
-    first_run = _git("log", "--reverse", "--format=%H", "--", "results/calibration/candidates")
+    first_run = git("log", "--reverse", "--format=%H", "--", "results/calibration/candidates")
     assert first_run.split()[0].startswith(first)
 
 
