@@ -33,22 +33,20 @@ class Lockstep:
         members = list(members)
         if not members or not all(isinstance(m, MultiAgent) for m in members):
             raise ValueError("Lockstep needs a non-empty list of MultiAgent members")
+
+        def shared(m: MultiAgent) -> tuple:
+            return m.layout.obs_dims, m.layout.act_dims, m.config, m.mptnce, m.device
+
         first = members[0]
         for k, m in enumerate(members[1:], 1):
-            same = (m.layout.obs_dims, m.layout.act_dims, m.config, m.mptnce, m.device) == (
-                first.layout.obs_dims,
-                first.layout.act_dims,
-                first.config,
-                first.mptnce,
-                first.device,
-            )
-            if not same:
+            if shared(m) != shared(first):
                 raise ValueError(
                     f"Lockstep member {k} differs from member 0 in layout, config or device; "
                     "only the seed may differ"
                 )
         self.members = members
         self.layout, self.device = first.layout, first.device
+        self.d_max = max(first.layout.obs_dims)
         self._key: tuple | None = None
         self._stack: list[torch.Tensor] = []
         self._inputs: dict[int, np.ndarray] = {}
@@ -56,9 +54,8 @@ class Lockstep:
     def __len__(self) -> int:
         return len(self.members)
 
-    def _worlds(self, obs_list: Sequence[np.ndarray]) -> int:
-        """Worlds per member, checking that the rows split evenly."""
-        e = self.members[0]._check_obs(obs_list, "obs_list")
+    def _worlds(self, e: int) -> int:
+        """Worlds per member of ``e`` rows, checking that they split evenly."""
         if e % len(self.members):
             raise ValueError(
                 f"obs_list has {e} worlds, not a multiple of the {len(self.members)} members"
@@ -72,7 +69,7 @@ class Lockstep:
         if len(self.members) == 1:
             return self.members[0].act(obs_list, explore)
         s, n = len(self.members), self.layout.n_agents
-        e = self._worlds(obs_list)
+        e = self._worlds(self.members[0]._check_obs(obs_list, "obs_list"))
         x = forward(self._weights(), torch.from_numpy(self._padded(obs_list, e)))  # [S N, E, A]
         first = self.members[0]
         if explore:
@@ -101,10 +98,9 @@ class Lockstep:
         """Inputs ``[S N, E, d_max]``: member k's agent at position p in row ``k N + p``."""
         s, layout = len(self.members), self.layout
         buf = self._inputs.get(e)
-        d_max = max(layout.obs_dims)
         if buf is None:
-            buf = self._inputs[e] = np.zeros((s * layout.n_agents, e, d_max), np.float32)
-        rows = buf.reshape(s, layout.n_agents, e, d_max)
+            buf = self._inputs[e] = np.zeros((s * layout.n_agents, e, self.d_max), np.float32)
+        rows = buf.reshape(s, layout.n_agents, e, self.d_max)
         for p, i in enumerate(layout.order):
             rows[:, p, :, : layout.obs_dims[i]] = np.asarray(obs_list[i]).reshape(s, e, -1)
         return buf
@@ -123,7 +119,7 @@ class Lockstep:
         if len(self.members) == 1:
             self.members[0].store(obs_list, actions, rewards, next_obs_list, terminated, truncated)
             return
-        e = self._worlds(obs_list)
+        e = self._worlds(len(actions))  # each member checks its own rows in full
         for k, m in enumerate(self.members):
             rows = slice(k * e, (k + 1) * e)
             m.store(
