@@ -5,11 +5,14 @@ is named at once; a protocol says what it will cost before it trains."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
 import subprocess
 from pathlib import Path
+
+import pytest
 
 from reproduce.cli import main, main_all
 from reproduce.protocol import EXPERIMENTS, METHODS, SEEDS
@@ -82,6 +85,46 @@ def test_the_cost_line_estimates_from_the_committed_twins_and_says_when_it_canno
     assert "more jobs than CPUs" in cost.line(plan, cost.cpus() + 1)
     assert cost.makespan([3.0, 1.0, 1.0, 1.0], 2) == 3.0
     assert cost.makespan([1.0] * 5, 2) == 3.0
+
+
+def _timed_run(folder: Path, cfg, seconds: float, cpu: str, **manifest) -> None:
+    folder.mkdir(parents=True)
+    (folder / "config.json").write_text(json.dumps({"config_hash": cfg.hash()}))
+    hardware = {"processor": cpu, "kernels": manifest.get("kernels", ["exact"])[0]}
+    m = {"status": "finished", "wall_time_s": seconds, "hardware": hardware, **manifest}
+    (folder / "manifest.json").write_text(json.dumps(m))
+
+
+def test_the_cost_line_prefers_runs_measured_on_this_cpu_in_the_plans_mode(tmp_path, monkeypatch):
+    plan = protocol(EXPERIMENTS, METHODS, [0, 1], False, {})
+    for i, cfg in enumerate(plan):  # one run a process on another CPU: 100 s each
+        _timed_run(tmp_path / "runs" / str(i), cfg, 100.0, "Other CPU")
+    here = "This CPU"
+    monkeypatch.setattr(cost, "processor", lambda: here)
+    rerun = tmp_path / "reruns" / "here-lockstep"
+    for i, cfg in enumerate(plan[:2]):  # two measured here in lockstep, fast: 40 s a share
+        _timed_run(rerun / str(i), cfg, 40.0, here, kernels=["fast"], lockstep_seeds=[2])
+    _timed_run(tmp_path / "reruns" / "elsewhere" / "0", plan[2], 1.0, "Other CPU",
+               kernels=["fast"], lockstep_seeds=[2])  # fmt: skip
+
+    line = cost.line(plan, 1, tmp_path, groups=[2] * 4, lockstep=True)
+    assert "no estimate" not in line
+    assert "measured on this CPU in lockstep with exact kernels" not in line
+    monkeypatch.setenv("REPRODUCE_KERNELS", "fast")
+    line = cost.line(plan, 1, tmp_path, groups=[2] * 4, lockstep=True)
+    # the six without a measured twin: 100 s scaled by 40/100; eight on one slot
+    assert "from 2 twin(s) measured on this CPU in lockstep with fast kernels" in line
+    assert "results/reruns/here-lockstep" in line and "elsewhere" not in line
+    assert "estimated wall time 0.1 h" in line  # 8 x 40 s = 320 s
+    assert cost.run_times(plan, tmp_path, cost.twins(tmp_path, True)[0], scaled=True) == [40.0] * 8
+    # one run a process, or exact kernels: the committed runs' times, said to be so
+    assert "from the 8 committed twin(s)' times" in cost.line(plan, 2, tmp_path, lockstep=False)
+    monkeypatch.setenv("REPRODUCE_KERNELS", "exact")
+    line = cost.line(plan, 2, tmp_path, groups=[2] * 4, lockstep=True)
+    assert "one run a process (lockstep takes less)" in line
+    assert "estimated wall time 0.1 h" in line  # two slots, 400 s each
+    with pytest.raises(ValueError, match="groups cover 6 runs, the plan has 8"):
+        cost.line(plan, 2, tmp_path, groups=[2] * 3, lockstep=True)
 
 
 def test_the_readme_states_the_estimate_the_code_computes():

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..store.atomic import atomic_write_json
-from ..store.identity import CHECKOUT, code_identity, cpu_model
+from ..store.identity import CHECKOUT, code_identity, processor
 from ..store.runfolder import save_returns, teams_of
 
 RESUME = "resume.npz"
@@ -47,7 +47,7 @@ def _hardware() -> dict:
     threads = os.environ.get("OMP_NUM_THREADS")
     return {
         "machine": platform.machine(),
-        "processor": platform.processor() or cpu_model(),
+        "processor": processor(),
         "cpus": os.cpu_count(),
         "omp_threads": int(threads) if threads and threads.isdigit() else None,
         "device": "cpu",

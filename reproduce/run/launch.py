@@ -60,18 +60,22 @@ def run_all(
     print(f"{label}: {len(plan)} runs, {len(plan) - len(todo)} finished, {len(todo)} to train")
     if not todo:
         return 0
-    if launcher == "local":  # under Ray the cluster's size decides, not this machine's
-        print(f"{label}: cost: {cost.line([c for c, _ in todo], jobs)}", flush=True)
     most = MAX_LOCKSTEP if lockstep is True else max(1, int(lockstep))
     slots = jobs if launcher == "local" else len(todo)
     groups = lockstep_groups(todo, slots, lockstep is not False, most)
-    # the ETA before a run has finished: the committed twins' times (none under Ray:
-    # another cluster's speed), a lockstep run's times its group's size (it shares its
-    # process; an upper bound: lockstep takes less a seed)
+    in_lockstep = any(len(g) > 1 for g in groups)
+    ordered = [c for g in groups for c, _ in g]
+    if launcher == "local":  # under Ray the cluster's size decides, not this machine's
+        line = cost.line(ordered, jobs, groups=[len(g) for g in groups], lockstep=in_lockstep)
+        print(f"{label}: cost: {line}", flush=True)
+    # the ETA before a run has finished: the twins' times (none under Ray: another
+    # cluster's speed), a lockstep run's times its group's size (it shares its process:
+    # exact for a share measured in lockstep, an upper bound for a one-a-process twin)
     estimate = None
     if launcher == "local":
         sizes = [len(g) for g in groups for _ in g]
-        times = cost.run_times([c for g in groups for c, _ in g])
+        known, source = cost.twins(cost.REFERENCE, in_lockstep)
+        times = cost.run_times(ordered, known=known, scaled=source != "committed")
         estimate = None if times is None else [t * n for t, n in zip(times, sizes, strict=True)]
     progress = Progress(label, len(todo), estimate)
     # a driver that trains in-process stops its run at a checkpoint; one that waits for

@@ -28,7 +28,7 @@ from agents.lockstep import Lockstep
 from paper_env import VectorEnv
 
 from ..store.atomic import atomic_save_npz, atomic_write_json
-from ..store.identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, cpu_model
+from ..store.identity import CHECKOUT, KERNEL_ENV, code_identity, cpu_isa, processor
 from ..store.lock import RunBusy, require_folder, run_lock
 from ..store.manifest_paths import relative_command
 from ..store.runfolder import (
@@ -419,7 +419,7 @@ def provenance(device: str = "cpu") -> dict:
         },
         "hardware": {
             "machine": platform.machine(),
-            "processor": platform.processor() or cpu_model(),
+            "processor": processor(),
             "cpus": os.cpu_count(),
             "torch_threads": torch.get_num_threads(),
             "device": device,

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import os
+import platform
 import subprocess
 from pathlib import Path
 
@@ -68,3 +69,8 @@ def cpu_isa() -> list[str]:
 def cpu_model() -> str:
     """The CPU's model name (Linux), where ``platform.processor()`` says nothing."""
     return _cpuinfo("model name").strip()
+
+
+def processor() -> str:
+    """The CPU as a run's manifest names it (``hardware.processor``)."""
+    return platform.processor() or cpu_model()
