@@ -174,26 +174,47 @@ def test_a_one_seed_rerun_ends_not_testable_and_a_three_seed_one_testable(tmp_pa
     assert "standard errors" in screen and "0 of 12 rows differ" in screen
 
 
-def test_the_protocol_progress_says_runs_done_of_total_and_its_eta(monkeypatch, capsys):
+def test_the_protocol_progress_says_runs_done_of_total_and_its_eta(monkeypatch, capsys, tmp_path):
     """One line at the start and per finished run: runs done / total, running, queued, and
     the whole plan's ETA: from the committed twins' times before a run has finished, then
-    from the runs measured here (what the running ones have left, then the queue)."""
+    from the runs measured here (what the running processes have left, then the queue, on
+    the plan's process slots; a lockstep process takes its runs' costs summed)."""
     from reproduce.run import launch
     from reproduce.run.config import ExperimentConfig, quick
+    from reproduce.store.runfolder import run_folder
 
     clock = [1000.0]
     monkeypatch.setattr(launch.time, "time", lambda: clock[0])
-    cfg = quick(ExperimentConfig(experiment="tracking", method="maddpg", seed=0))
-    progress = launch.Progress("protocol", 4, estimate=[600.0] * 4)
-    progress.started(2)  # two slots: 2 x 600 s each
+    cfgs = [quick(ExperimentConfig(experiment="tracking", method="maddpg", seed=k))
+            for k in range(6)]  # fmt: skip
+    root = tmp_path / "r"
+    progress = launch.Progress("protocol", [[(c, root)] for c in cfgs[:4]], [600.0] * 4, 2)
+    progress.start(2)  # two slots: 2 x 600 s each
     first = "protocol: 0/4 runs finished, 2 running, 2 queued; protocol ETA 20 min"
     assert capsys.readouterr().out == first + " (from the committed twins' times)\n"
     clock[0] += 300.0  # the first run took 300 s, not 600: the second has 0 left, then 2 x 300
-    progress.finished(cfg, Path("r"), None)
+    progress.finished(cfgs[0], root, None)
     line = capsys.readouterr().out
     assert line.startswith("protocol: 1/4 runs finished, 2 running, 1 queued; protocol ETA "
-                           "5 min (from the 1 run(s) finished here) (r/runs/tracking")  # fmt: skip
+                           "5 min (from the 1 run(s) finished here) (")  # fmt: skip
     assert progress.close() == 0
-    unknown = launch.Progress("protocol", 2)
-    unknown.started(1)
+
+    # three lockstep processes of two seeds on two slots, 100 s a run's share: 2 x 200 s
+    clock[0] = 1000.0
+    pairs = [[(c, root) for c in cfgs[i : i + 2]] for i in (0, 2, 4)]
+    progress = launch.Progress("protocol", pairs, [100.0] * 6, 2)
+    progress.start(2)
+    assert "0/6 runs finished, 4 running, 2 queued; protocol ETA 7 min" in capsys.readouterr().out
+    for c in cfgs[:2]:  # the first pair's manifests: 90 s a share (all its sittings')
+        run_folder(root, c).mkdir(parents=True)
+        (run_folder(root, c) / "manifest.json").write_text(json.dumps({"wall_time_s": 90.0}))
+    clock[0] += 150.0
+    progress.finished(cfgs[0], root, None)
+    assert "1/6 runs finished, 3 running, 2 queued" in capsys.readouterr().out
+    progress.finished(cfgs[1], root, None)  # the third pair starts: 30 s and 180 s left
+    line = capsys.readouterr().out
+    assert "2/6 runs finished, 4 running, 0 queued; protocol ETA 3 min (from the 2 run(s)" in line
+    assert progress.close() == 0
+    unknown = launch.Progress("protocol", [[(cfgs[0], root)], [(cfgs[1], root)]])
+    unknown.start(1)
     assert "ETA unknown (no run finished yet, no committed twin)" in capsys.readouterr().out

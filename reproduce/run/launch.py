@@ -69,15 +69,13 @@ def run_all(
         line = cost.line(ordered, jobs, groups=[len(g) for g in groups], lockstep=in_lockstep)
         print(f"{label}: cost: {line}", flush=True)
     # the ETA before a run has finished: the twins' times (none under Ray: another
-    # cluster's speed), a lockstep run's times its group's size (it shares its process:
-    # exact for a share measured in lockstep, an upper bound for a one-a-process twin)
+    # cluster's speed), a process taking its runs' times summed (exact for shares
+    # measured in lockstep, an upper bound for one-a-process twins)
     estimate = None
     if launcher == "local":
-        sizes = [len(g) for g in groups for _ in g]
         known, source = cost.twins(cost.REFERENCE, in_lockstep)
-        times = cost.run_times(ordered, known=known, scaled=source != "committed")
-        estimate = None if times is None else [t * n for t, n in zip(times, sizes, strict=True)]
-    progress = Progress(label, len(todo), estimate)
+        estimate = cost.run_times(ordered, known=known, scaled=source != "committed")
+    progress = Progress(label, groups, estimate, jobs)  # run_ray sets the cluster's slots
     # a driver that trains in-process stops its run at a checkpoint; one that waits for
     # workers or Ray tasks leaves the wait at once to pass the stop on (stopping.py)
     in_process = launcher == "local" and jobs == 1
@@ -89,7 +87,7 @@ def run_all(
                 run_ray(groups, progress, address)
             elif in_process:
                 for group in groups:
-                    progress.started(len(group))
+                    progress.start(1)
                     cfgs, root = [c for c, _ in group], group[0][1]
                     for cfg, error in zip(cfgs, call_group(cfgs, root, True), strict=True):
                         progress.finished(cfg, root, error, next_starts=False)
@@ -136,44 +134,85 @@ def lockstep_groups(
 class Progress:
     """The protocol's progress: one line per finished run (runs done / total, running,
     queued, the protocol's ETA), or a bar with the same numbers where a terminal shows it
-    (``tqdm``; plain lines in Docker logs, CI, ``make run > log``). The ETA is the
-    makespan of what is left on the slots in use: each run taking the mean time of the
-    runs finished so far, or, before one has, its committed twin's time
+    (``tqdm``; plain lines in Docker logs, CI, ``make run > log``).
+
+    ``groups``: the plan's processes in the order they start (each a list of ``(config,
+    root)``: a lockstep batch, or one run), on ``slots`` processes at a time. The ETA is
+    the makespan of what is left on those slots, a process taking the sum of its runs'
+    costs: each run's cost the mean of the runs finished here (their manifests'
+    ``wall_time_s``: a run's share of its process over all its sittings, so a resumed
+    run counts whole), or, before one has, its twin's time from ``estimate``
     (``cost.run_times``; none where no run has a twin)."""
 
-    def __init__(self, label: str, total: int, estimate: list[float] | None = None) -> None:
+    def __init__(
+        self, label: str, groups: list[list], estimate: list[float] | None = None,
+        slots: int = 1,
+    ) -> None:  # fmt: skip
         from tqdm import tqdm
 
-        self.label, self.total, self.estimate = label, total, estimate
-        self.done = self.running = self.failures = self.busy = 0
-        self.starts: list[float] = []  # start times of the running runs, oldest first
-        self.took: list[float] = []  # wall times of the runs finished here
-        self.bar = tqdm(total=total, desc=label, unit="run", disable=None)
+        self.label, self.slots = label, max(1, slots)
+        self.groups = [list(g) for g in groups]
+        self.total = sum(len(g) for g in self.groups)
+        self.estimate = estimate
+        self.done = self.failures = self.busy = 0
+        self.next = 0  # the first group not started
+        self.began: dict[int, float] = {}  # running group -> its start time
+        self.left: dict[int, int] = {}  # running group -> its runs not finished
+        self.costs: list[float] = []  # cost of each run finished here (s of a core)
+        self.bar = tqdm(total=self.total, desc=label, unit="run", disable=None)
 
-    def started(self, n: int = 1) -> None:
-        self.running += n
-        self.starts += [time.time()] * n
-        self._show(None)
+    @property
+    def running(self) -> int:
+        return sum(self.left.values())
+
+    def start(self, n: int = 1, show: bool = True) -> None:
+        """The next ``n`` groups of the plan start."""
+        for _ in range(n):
+            if self.next < len(self.groups):
+                self.began[self.next] = time.time()
+                self.left[self.next] = len(self.groups[self.next])
+                self.next += 1
+        if show:
+            self._show(None)
+
+    def _group_of(self, folder: Path) -> int | None:
+        for i in self.left:
+            if any(run_folder(r, c) == folder for c, r in self.groups[i]):
+                return i
+        return None
 
     def finished(self, cfg, root, error: Exception | None, next_starts: bool = True) -> None:
-        """A run ended; ``next_starts``: a queued run takes its slot (the pool), not where
-        the caller reports the next group's start itself."""
+        """A run ended; ``next_starts``: when its group is done, the next group takes its
+        slot (the pool), not where the caller starts the next group itself."""
         folder = run_folder(root, cfg)
         self.done += 1
-        self.running = max(0, self.running - 1)
-        if self.starts:  # the pool hands out runs in order: the oldest start is near enough
-            began = self.starts.pop(0)
+        i = self._group_of(folder)
+        if i is not None:
+            self.left[i] -= 1
             if error is None:
-                self.took.append(time.time() - began)
+                self.costs.append(self._cost(folder, i))
+            if self.left[i] == 0:
+                del self.left[i], self.began[i]
+                if next_starts:
+                    self.start(1, show=False)
+        self._report(folder, error)
+
+    def _cost(self, folder: Path, i: int) -> float:
+        """What the run cost a core: its manifest's ``wall_time_s``, else its share of the
+        time its group has run."""
+        try:
+            wall = read_manifest(folder).get("wall_time_s")
+        except (OSError, ValueError):
+            wall = None
+        return float(wall) if wall else (time.time() - self.began[i]) / len(self.groups[i])
+
+    def _report(self, folder: Path, error: Exception | None) -> None:
         if isinstance(error, RunBusy):
             self.busy += 1
             print(f"run {folder} skipped: {error}", flush=True)
         elif error is not None:
             self.failures += 1
             print(f"run {folder} failed: {error}", flush=True)
-        if next_starts and self.queued() > 0:
-            self.running += 1  # the next queued run takes the freed slot
-            self.starts.append(time.time())
         self.bar.update()
         self._show(folder)
 
@@ -182,21 +221,24 @@ class Progress:
 
     def eta(self) -> tuple[float, str] | None:
         """Seconds left for the whole plan, and what the estimate rests on."""
-        now, left = time.time(), self.total - self.done
-        if self.took:
-            times = [sum(self.took) / len(self.took)] * left
-            basis = f"from the {len(self.took)} run(s) finished here"
+        now = time.time()
+        sizes = [len(g) for g in self.groups]
+        if self.costs:
+            mean = sum(self.costs) / len(self.costs)
+            per_group = [mean * n for n in sizes]
+            basis = f"from the {len(self.costs)} run(s) finished here"
         elif self.estimate:
-            times = self.estimate[self.done :] or [0.0]
+            per_group, i = [], 0
+            for n in sizes:
+                per_group.append(sum(self.estimate[i : i + n]))
+                i += n
             basis = "from the committed twins' times"
         else:
             return None
-        # the running runs first (what they have left), then the queue, slot by slot
-        ran = sorted(now - s for s in self.starts)[::-1]
-        rest = [max(0.0, t - r) for t, r in zip(times, ran, strict=False)]
-        rest += times[len(rest) : left]
-        slots = max(1, self.running)
-        return cost.makespan(rest, slots) if rest else 0.0, basis
+        # the running groups first (what they have left), then the queue, slot by slot
+        rest = [max(0.0, per_group[i] - (now - t)) for i, t in sorted(self.began.items())]
+        rest += per_group[self.next :]
+        return cost.makespan(rest, self.slots) if rest else 0.0, basis
 
     def line(self, folder: Path | None) -> str:
         eta = self.eta()
@@ -271,7 +313,7 @@ def _run_pool(groups: list, jobs: int, progress: Progress) -> None:
             futures = {
                 pool.submit(call_group, [c for c, _ in g], g[0][1], False): g for g in groups
             }
-            progress.started(sum(len(g) for g in groups[:jobs]))
+            progress.start(jobs)
             for fut in as_completed(futures):
                 for (cfg, root), error in zip(futures[fut], fut.result(), strict=True):
                     progress.finished(cfg, root, error)

@@ -72,7 +72,8 @@ def run_ray(groups: list, progress, address: str | None = None) -> None:
         cfgs, root = [c for c, _ in group], group[0][1]
         ref = task.options(**opts).remote(cfgs, str(Path(root).resolve()))
         pending[ref] = group
-    progress.started(sum(len(g) for g in groups[: max(1, slots)]))
+    progress.slots = max(1, slots)
+    progress.start(progress.slots)
     try:
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
