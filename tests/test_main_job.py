@@ -96,33 +96,49 @@ def _timed_run(folder: Path, cfg, seconds: float, cpu: str, **manifest) -> None:
 
 
 def test_the_cost_line_prefers_runs_measured_on_this_cpu_in_the_plans_mode(tmp_path, monkeypatch):
-    plan = protocol(EXPERIMENTS, METHODS, [0, 1], False, {})
-    for i, cfg in enumerate(plan):  # one run a process on another CPU: 100 s each
-        _timed_run(tmp_path / "runs" / str(i), cfg, 100.0, "Other CPU")
+    plan = protocol(EXPERIMENTS, METHODS, [0, 1], False, {})  # 8 runs, 4 configs x 2 seeds
+    slow = [100.0, 200.0] * 4  # one run a process on another CPU, seed 1 twice as slow
+    for i, (cfg, t) in enumerate(zip(plan, slow, strict=True)):
+        _timed_run(tmp_path / "runs" / str(i), cfg, t, "Other CPU")
     here = "This CPU"
     monkeypatch.setattr(cost, "processor", lambda: here)
+    monkeypatch.delenv("REPRODUCE_KERNELS", raising=False)
     rerun = tmp_path / "reruns" / "here-lockstep"
     for i, cfg in enumerate(plan[:2]):  # two measured here in lockstep, fast: 40 s a share
         _timed_run(rerun / str(i), cfg, 40.0, here, kernels=["fast"], lockstep_seeds=[2])
+    # not this CPU, not lockstep in every sitting, not fast in every sitting: never used
+    (tmp_path / "reruns" / "notes.md").write_text("a file, not a rerun")
     _timed_run(tmp_path / "reruns" / "elsewhere" / "0", plan[2], 1.0, "Other CPU",
                kernels=["fast"], lockstep_seeds=[2])  # fmt: skip
+    _timed_run(tmp_path / "reruns" / "mixed" / "0", plan[3], 1.0, here,
+               kernels=["fast"], lockstep_seeds=[2, 1])  # fmt: skip
+    _timed_run(tmp_path / "reruns" / "mixed" / "1", plan[4], 1.0, here,
+               kernels=["fast", "exact"], lockstep_seeds=[2, 2])  # fmt: skip
 
     line = cost.line(plan, 1, tmp_path, groups=[2] * 4, lockstep=True)
-    assert "no estimate" not in line
-    assert "measured on this CPU in lockstep with exact kernels" not in line
-    monkeypatch.setenv("REPRODUCE_KERNELS", "fast")
-    line = cost.line(plan, 1, tmp_path, groups=[2] * 4, lockstep=True)
-    # the six without a measured twin: 100 s scaled by 40/100; eight on one slot
-    assert "from 2 twin(s) measured on this CPU in lockstep with fast kernels" in line
-    assert "results/reruns/here-lockstep" in line and "elsewhere" not in line
-    assert "estimated wall time 0.1 h" in line  # 8 x 40 s = 320 s
-    assert cost.run_times(plan, tmp_path, cost.twins(tmp_path, True)[0], scaled=True) == [40.0] * 8
-    # one run a process, or exact kernels: the committed runs' times, said to be so
-    assert "from the 8 committed twin(s)' times" in cost.line(plan, 2, tmp_path, lockstep=False)
-    monkeypatch.setenv("REPRODUCE_KERNELS", "exact")
-    line = cost.line(plan, 2, tmp_path, groups=[2] * 4, lockstep=True)
+    assert "from the 8 committed twin(s)' times" in line  # exact kernels: none measured here
     assert "one run a process (lockstep takes less)" in line
-    assert "estimated wall time 0.1 h" in line  # two slots, 400 s each
+    monkeypatch.setenv("REPRODUCE_KERNELS", "fast")
+    est = cost.estimate(plan, tmp_path, lockstep=True)
+    assert est.measured and est.mean == 40.0
+    # the six without a measured twin: their committed times scaled by 80 / 300
+    ratio = 80.0 / 300.0
+    assert est.times == pytest.approx([40.0, 40.0] + [t * ratio for t in slow[2:]])
+    line = cost.line(plan, 1, tmp_path, groups=[2] * 4, lockstep=True)
+    assert ("from 2 twin(s) measured on this CPU in lockstep with fast kernels "
+            "(results/reruns/here-lockstep) and 6 committed twin(s)' times scaled by their "
+            "measured ratio 0.27, 0.7 min a run's share on This CPU") in line  # fmt: skip
+    assert "elsewhere" not in line and "mixed" not in line
+    # the plan's configs all outside the measured rerun: still an estimate, scaled
+    rest = cost.estimate(plan[2:], tmp_path, lockstep=True)
+    assert rest.measured and rest.times == pytest.approx([t * ratio for t in slow[2:]])
+    # one run a process: nothing measured here in that mode, so the committed runs'
+    est = cost.estimate(plan, tmp_path, lockstep=False)
+    assert not est.measured and est.times == slow
+    # a process takes its runs' times summed: on 3 slots 4 pairs of 300 s take 600 s, where
+    # 8 single runs would take 500 s
+    assert cost.makespan(cost.grouped(slow, [2] * 4), 3) == 600.0
+    assert cost.makespan(cost.grouped(slow, None), 3) == 500.0
     with pytest.raises(ValueError, match="groups cover 6 runs, the plan has 8"):
         cost.line(plan, 2, tmp_path, groups=[2] * 3, lockstep=True)
 
@@ -188,7 +204,8 @@ def test_the_protocol_progress_says_runs_done_of_total_and_its_eta(monkeypatch, 
     cfgs = [quick(ExperimentConfig(experiment="tracking", method="maddpg", seed=k))
             for k in range(6)]  # fmt: skip
     root = tmp_path / "r"
-    progress = launch.Progress("protocol", [[(c, root)] for c in cfgs[:4]], [600.0] * 4, 2)
+    twins = cost.Estimate([600.0] * 4, "", 600.0, "a CPU", measured=False)
+    progress = launch.Progress("protocol", [[(c, root)] for c in cfgs[:4]], twins, 2)
     progress.start(2)  # two slots: 2 x 600 s each
     first = "protocol: 0/4 runs finished, 2 running, 2 queued; protocol ETA 20 min"
     assert capsys.readouterr().out == first + " (from the committed twins' times)\n"
@@ -202,9 +219,11 @@ def test_the_protocol_progress_says_runs_done_of_total_and_its_eta(monkeypatch, 
     # three lockstep processes of two seeds on two slots, 100 s a run's share: 2 x 200 s
     clock[0] = 1000.0
     pairs = [[(c, root) for c in cfgs[i : i + 2]] for i in (0, 2, 4)]
-    progress = launch.Progress("protocol", pairs, [100.0] * 6, 2)
+    here = cost.Estimate([100.0] * 6, "", 100.0, "this CPU", measured=True)
+    progress = launch.Progress("protocol", pairs, here, 2)
     progress.start(2)
-    assert "0/6 runs finished, 4 running, 2 queued; protocol ETA 7 min" in capsys.readouterr().out
+    assert ("0/6 runs finished, 4 running, 2 queued; protocol ETA 7 min (from the times "
+            "measured on this CPU)") in capsys.readouterr().out  # fmt: skip
     for c in cfgs[:2]:  # the first pair's manifests: 90 s a share (all its sittings')
         run_folder(root, c).mkdir(parents=True)
         (run_folder(root, c) / "manifest.json").write_text(json.dumps({"wall_time_s": 90.0}))
@@ -215,6 +234,16 @@ def test_the_protocol_progress_says_runs_done_of_total_and_its_eta(monkeypatch, 
     line = capsys.readouterr().out
     assert "2/6 runs finished, 4 running, 0 queued; protocol ETA 3 min (from the 2 run(s)" in line
     assert progress.close() == 0
+    # Ray promises no order: a run of a group not thought started starts that group
+    progress = launch.Progress("protocol", [[(c, root)] for c in cfgs[2:5]], None, 1)
+    progress.start(1)
+    capsys.readouterr()
+    progress.finished(cfgs[4], root, None)
+    assert "1/3 runs finished, 1 running, 1 queued" in capsys.readouterr().out
+    progress.finished(cfgs[2], root, None)
+    progress.finished(cfgs[3], root, None)
+    assert "3/3 runs finished, 0 running, 0 queued; protocol ETA 0 s" in capsys.readouterr().out
+    assert len(progress.costs) == 3
     unknown = launch.Progress("protocol", [[(cfgs[0], root)], [(cfgs[1], root)]])
     unknown.start(1)
     assert "ETA unknown (no run finished yet, no committed twin)" in capsys.readouterr().out

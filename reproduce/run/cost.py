@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import heapq
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from ..store.identity import CHECKOUT, processor
@@ -27,6 +28,11 @@ def cpus() -> int:
         return os.cpu_count() or 1
 
 
+def _hardware(m: dict) -> dict:
+    hw = m.get("hardware")
+    return hw if isinstance(hw, dict) else {}
+
+
 def committed_times(reference: Path = REFERENCE) -> dict[str, tuple[float, str]]:
     """Config hash -> (wall time in s, CPU model) of every finished run under ``reference``,
     but for its ``reruns/`` (retrained under other kernels, some emulated, so slower)."""
@@ -34,55 +40,105 @@ def committed_times(reference: Path = REFERENCE) -> dict[str, tuple[float, str]]
     for h, folder in finished_by_hash(reference, skip_reruns=True).items():
         m = read_manifest(folder)
         if m.get("wall_time_s"):
-            cpu = str(m.get("hardware", {}).get("processor") or "an unrecorded CPU")
+            cpu = str(_hardware(m).get("processor") or "an unrecorded CPU")
             out[h] = (float(m["wall_time_s"]), cpu)
     return out
 
 
+def in_lockstep(manifest: dict) -> bool | None:
+    """True if a run trained in lockstep (more than one seed a process) in every sitting,
+    False if in none (or before lockstep existed), None if in some."""
+    shared = manifest.get("lockstep_seeds") or []
+    if all(n > 1 for n in shared) and shared:
+        return True
+    return False if all(n == 1 for n in shared) else None
+
+
 def measured_here(
     reference: Path, lockstep: bool, kernels: str, cpu: str | None = None
-) -> tuple[dict[str, tuple[float, str]], str]:
+) -> tuple[dict[str, tuple[float, str]], list[str]]:
     """Config hash -> (wall time in s, CPU model) of the committed reruns trained on ``cpu``
-    (this machine's model) with ``kernels`` in every sitting and in lockstep in every
-    sitting or in none, as ``lockstep`` says; and the rerun folders they come from. A
-    lockstep run's ``wall_time_s`` is its share of its process, so a group of them takes
-    their sum."""
+    (default: this machine's model) with ``kernels`` in every sitting and in lockstep in
+    every sitting or in none, as ``lockstep`` says (the first in path order, as
+    ``finished_by_hash``); and the rerun folders they come from. A lockstep run's
+    ``wall_time_s`` is its share of its process, so a group of them takes their sum."""
     cpu = processor() if cpu is None else cpu
     reruns = Path(reference) / "reruns"
     out: dict[str, tuple[float, str]] = {}
-    names: set[str] = set()
+    names: list[str] = []
     if not reruns.is_dir() or not cpu:
-        return out, ""
-    every = [finished_by_hash(d).items() for d in sorted(reruns.iterdir()) if d.is_dir()]
-    for h, folder in (pair for rerun in every for pair in rerun):
-        m = read_manifest(folder)
-        hw = m.get("hardware", {})
-        sittings = m.get("kernels") or [hw.get("kernels", "exact")]
-        shared = m.get("lockstep_seeds") or []
-        if (hw.get("processor") != cpu or not m.get("wall_time_s")
-                or any(k != kernels for k in sittings)
-                or (all(n > 1 for n in shared) if shared else False) != lockstep):  # fmt: skip
-            continue
-        out[h] = (float(m["wall_time_s"]), cpu)
-        names.add(folder.relative_to(reruns).parts[0])
-    return out, ", ".join(f"results/reruns/{n}" for n in sorted(names))
+        return out, names
+    for rerun in sorted(d for d in reruns.iterdir() if d.is_dir()):
+        for h, folder in finished_by_hash(rerun).items():
+            m = read_manifest(folder)
+            hw = _hardware(m)
+            sittings = m.get("kernels") or [hw.get("kernels", "exact")]
+            same = hw.get("processor") == cpu and in_lockstep(m) == lockstep
+            if h in out or not same or not m.get("wall_time_s") or set(sittings) != {kernels}:
+                continue
+            out[h] = (float(m["wall_time_s"]), cpu)
+            if f"results/reruns/{rerun.name}" not in names:
+                names.append(f"results/reruns/{rerun.name}")
+    return out, names
 
 
-def twins(
-    reference: Path, lockstep: bool | None, kernels: str | None = None
-) -> tuple[dict[str, tuple[float, str]], str]:
-    """The times an estimate uses and what they are: the same-mode reruns measured on this
-    CPU where there are any (``lockstep`` None: none sought), else the committed runs
-    (one run a process)."""
+@dataclass
+class Estimate:
+    """A plan's runs' times in s (plan order) and what they rest on."""
+
+    times: list[float]
+    basis: str  # for the cost line: where the times come from, how the rest were filled
+    mean: float  # the mean time of the runs with a twin of their own
+    machines: str
+    measured: bool  # from reruns measured on this CPU in the plan's mode
+
+
+def estimate(
+    configs: list, reference: Path = REFERENCE, lockstep: bool | None = None,
+    kernels: str | None = None,
+) -> Estimate | None:  # fmt: skip
+    """The plan's runs' times, or None where no run has a twin. With ``lockstep`` (True or
+    False: the plan's mode), from the committed reruns measured on this CPU in that mode
+    (``measured_here``) where they cover a config, a config they do not cover taking its
+    committed twin's time times the measured / committed ratio of the configs with both;
+    else (or with ``lockstep`` None) from the committed runs (one run a process). A config
+    with neither takes the mean."""
     if not Path(reference).is_dir():
-        return {}, ""
+        return None
+    committed = committed_times(reference)
+    hashes = [c.hash() for c in configs]
     if lockstep is not None:
         mode = kernels or os.environ.get("REPRODUCE_KERNELS", "exact")
         here, names = measured_here(reference, lockstep, mode)
-        if here:
+        both = [h for h in here if h in committed]
+        ratio = sum(here[h][0] for h in both) / sum(committed[h][0] for h in both) if both else None
+        times = [here[h][0] if h in here else committed[h][0] * ratio
+                 if ratio is not None and h in committed else None for h in hashes]  # fmt: skip
+        own = [here[h] for h in hashes if h in here]
+        if any(t is not None for t in times):
+            scaled = sum(1 for h in hashes if h not in here and h in committed and ratio)
             how = "in lockstep" if lockstep else "one run a process"
-            return here, f"measured on this CPU {how} with {mode} kernels ({names})"
-    return committed_times(reference), "committed"
+            basis = (f"from {len(own)} twin(s) measured on this CPU {how} with {mode} kernels "
+                     f"({', '.join(names)})")  # fmt: skip
+            if scaled:
+                basis += (f" and {scaled} committed twin(s)' times scaled by their measured "
+                          f"ratio {ratio:.2f}")  # fmt: skip
+            return _filled(times, basis, own or [here[h] for h in both], True)
+    times = [committed[h][0] if h in committed else None for h in hashes]
+    own = [committed[h] for h in hashes if h in committed]
+    basis = f"from the {len(own)} committed twin(s)' times"
+    return _filled(times, basis, own, False) if own else None
+
+
+def _filled(times: list, basis: str, own: list, measured: bool) -> Estimate:
+    known = [t for t in times if t is not None]
+    fill = sum(known) / len(known)
+    missing = sum(1 for t in times if t is None)
+    if missing:
+        basis += f" ({missing} without a twin taken at the mean)"
+    mean = sum(t for t, _ in own) / len(own)
+    machines = ", ".join(sorted({cpu for _, cpu in own}))
+    return Estimate([fill if t is None else t for t in times], basis, mean, machines, measured)
 
 
 def makespan(times: list[float], jobs: int) -> float:
@@ -103,33 +159,21 @@ def line(
 ) -> str:
     """One line: runs to train, jobs, CPUs, and the estimate (or why there is none).
     ``groups``: the runs' process sizes in plan order (lockstep; default one run each),
-    a group taking its runs' times summed; ``lockstep``: the mode whose same-CPU reruns
-    to prefer (``twins``)."""
+    a group taking its runs' times summed; ``lockstep``: the plan's mode, whose reruns
+    measured on this CPU to prefer (``estimate``)."""
     n, free = len(configs), cpus()
     head = f"{n} run(s) to train, {jobs} at a time, {free} CPU(s) here (one torch thread each)"
     if jobs > free:
         head += "; more jobs than CPUs: runs share cores and each takes longer"
-    known, source = twins(reference, lockstep)
-    hashes = [c.hash() for c in configs]
-    found = [known[h] for h in hashes if h in known]
-    if not found:
+    est = estimate(configs, reference, lockstep)
+    if est is None:
         return f"{head}; no estimate: no committed run under {reference} has these configs"
-    filled = run_times(configs, reference, known, scaled=source != "committed")
-    wall = makespan(grouped(filled, groups), jobs)
-    mean = sum(t for t, _ in found) / len(found)
-    machines = ", ".join(sorted({cpu for _, cpu in found}))
-    part = "" if len(found) == n else f" ({n - len(found)} without a twin taken at the mean)"
-    if source != "committed" and len(found) < n:
-        part = f" ({n - len(found)} without one: their committed twins' times scaled alike)"
-    if source == "committed":
-        basis = (f"from the {len(found)} committed twin(s)' times{part}, {mean / 60:.1f} min "
-                 f"a run on {machines}, one run a process")  # fmt: skip
-        if lockstep:
-            basis += " (lockstep takes less)"
-    else:
-        basis = (f"from {len(found)} twin(s) {source}{part}, {mean / 60:.1f} min a run's "
-                 f"share on {machines}")  # fmt: skip
-    return (f"{head}; estimated wall time {wall / 3600:.1f} h {basis}; "
+    wall = makespan(grouped(est.times, groups), jobs)
+    share = "a run's share" if est.measured and lockstep else "a run"
+    tail = f", {est.mean / 60:.1f} min {share} on {est.machines}"
+    if not est.measured:
+        tail += ", one run a process" + (" (lockstep takes less)" if lockstep else "")
+    return (f"{head}; estimated wall time {wall / 3600:.1f} h {est.basis}{tail}; "
             "another or busier machine differs, and resumed runs take less")  # fmt: skip
 
 
@@ -144,32 +188,3 @@ def grouped(times: list[float], groups: list[int] | None) -> list[float]:
         out.append(sum(times[i : i + g]))
         i += g
     return out
-
-
-def run_times(
-    configs: list, reference: Path = REFERENCE, known: dict | None = None, scaled: bool = False
-):
-    """Each config's twin's wall time in s, or None where none has a twin: the protocol
-    ETA before a run has finished. ``known``: the times to use (``twins``), by default the
-    committed runs'. A config without one takes the twins' mean, or with ``scaled`` (times
-    measured here, ``measured_here``) its committed twin's time times the ratio of the
-    measured to the committed times where both exist."""
-    committed = committed_times(reference) if Path(reference).is_dir() else {}
-    if known is None:
-        known = committed
-    hashes = [c.hash() for c in configs]
-    times = [known[h][0] for h in hashes if h in known]
-    if not times:
-        return None
-    mean = sum(times) / len(times)
-    both = [h for h in known if h in committed]
-    ratio = None
-    if scaled and both:
-        ratio = sum(known[h][0] for h in both) / sum(committed[h][0] for h in both)
-
-    def one(h: str) -> float:
-        if h in known:
-            return known[h][0]
-        return committed[h][0] * ratio if ratio is not None and h in committed else mean
-
-    return [one(h) for h in hashes]

@@ -70,12 +70,10 @@ def run_all(
         print(f"{label}: cost: {line}", flush=True)
     # the ETA before a run has finished: the twins' times (none under Ray: another
     # cluster's speed), a process taking its runs' times summed (exact for shares
-    # measured in lockstep, an upper bound for one-a-process twins)
-    estimate = None
-    if launcher == "local":
-        known, source = cost.twins(cost.REFERENCE, in_lockstep)
-        estimate = cost.run_times(ordered, known=known, scaled=source != "committed")
-    progress = Progress(label, groups, estimate, jobs)  # run_ray sets the cluster's slots
+    # measured in lockstep, an upper bound for one-a-process twins; a plan mixing
+    # lockstep and single runs takes the lockstep shares for all, an underestimate)
+    est = cost.estimate(ordered, lockstep=in_lockstep) if launcher == "local" else None
+    progress = Progress(label, groups, est, jobs)  # run_ray sets the cluster's slots
     # a driver that trains in-process stops its run at a checkpoint; one that waits for
     # workers or Ray tasks leaves the wait at once to pass the stop on (stopping.py)
     in_process = launcher == "local" and jobs == 1
@@ -141,11 +139,12 @@ class Progress:
     the makespan of what is left on those slots, a process taking the sum of its runs'
     costs: each run's cost the mean of the runs finished here (their manifests'
     ``wall_time_s``: a run's share of its process over all its sittings, so a resumed
-    run counts whole), or, before one has, its twin's time from ``estimate``
-    (``cost.run_times``; none where no run has a twin)."""
+    run counts whole), or, before one has, its twin's time (``cost.estimate``; none
+    where no run has a twin). A group reported before it was thought started (Ray
+    promises no order) starts then."""
 
     def __init__(
-        self, label: str, groups: list[list], estimate: list[float] | None = None,
+        self, label: str, groups: list[list], estimate: cost.Estimate | None = None,
         slots: int = 1,
     ) -> None:  # fmt: skip
         from tqdm import tqdm
@@ -154,8 +153,9 @@ class Progress:
         self.groups = [list(g) for g in groups]
         self.total = sum(len(g) for g in self.groups)
         self.estimate = estimate
+        self.where = {run_folder(r, c): i for i, g in enumerate(self.groups) for c, r in g}
+        self.waiting = list(range(len(self.groups)))  # groups not started, in order
         self.done = self.failures = self.busy = 0
-        self.next = 0  # the first group not started
         self.began: dict[int, float] = {}  # running group -> its start time
         self.left: dict[int, int] = {}  # running group -> its runs not finished
         self.costs: list[float] = []  # cost of each run finished here (s of a core)
@@ -167,33 +167,30 @@ class Progress:
 
     def start(self, n: int = 1, show: bool = True) -> None:
         """The next ``n`` groups of the plan start."""
-        for _ in range(n):
-            if self.next < len(self.groups):
-                self.began[self.next] = time.time()
-                self.left[self.next] = len(self.groups[self.next])
-                self.next += 1
+        for i in self.waiting[:n]:
+            self._begin(i)
         if show:
             self._show(None)
 
-    def _group_of(self, folder: Path) -> int | None:
-        for i in self.left:
-            if any(run_folder(r, c) == folder for c, r in self.groups[i]):
-                return i
-        return None
+    def _begin(self, i: int) -> None:
+        self.waiting.remove(i)
+        self.began[i], self.left[i] = time.time(), len(self.groups[i])
 
     def finished(self, cfg, root, error: Exception | None, next_starts: bool = True) -> None:
         """A run ended; ``next_starts``: when its group is done, the next group takes its
-        slot (the pool), not where the caller starts the next group itself."""
+        slot if one is free (the pool), not where the caller starts groups itself."""
         folder = run_folder(root, cfg)
         self.done += 1
-        i = self._group_of(folder)
-        if i is not None:
+        i = self.where.get(folder)
+        if i is not None and i in self.waiting:
+            self._begin(i)
+        if i is not None and i in self.left:
             self.left[i] -= 1
             if error is None:
                 self.costs.append(self._cost(folder, i))
             if self.left[i] == 0:
                 del self.left[i], self.began[i]
-                if next_starts:
+                if next_starts and len(self.left) < self.slots:
                     self.start(1, show=False)
         self._report(folder, error)
 
@@ -217,7 +214,7 @@ class Progress:
         self._show(folder)
 
     def queued(self) -> int:
-        return self.total - self.done - self.running
+        return sum(len(self.groups[i]) for i in self.waiting)
 
     def eta(self) -> tuple[float, str] | None:
         """Seconds left for the whole plan, and what the estimate rests on."""
@@ -230,14 +227,15 @@ class Progress:
         elif self.estimate:
             per_group, i = [], 0
             for n in sizes:
-                per_group.append(sum(self.estimate[i : i + n]))
+                per_group.append(sum(self.estimate.times[i : i + n]))
                 i += n
-            basis = "from the committed twins' times"
+            basis = "from the times measured on this CPU" if self.estimate.measured else (
+                "from the committed twins' times")  # fmt: skip
         else:
             return None
         # the running groups first (what they have left), then the queue, slot by slot
         rest = [max(0.0, per_group[i] - (now - t)) for i, t in sorted(self.began.items())]
-        rest += per_group[self.next :]
+        rest += [per_group[i] for i in self.waiting]
         return cost.makespan(rest, self.slots) if rest else 0.0, basis
 
     def line(self, folder: Path | None) -> str:

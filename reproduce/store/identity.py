@@ -72,5 +72,7 @@ def cpu_model() -> str:
 
 
 def processor() -> str:
-    """The CPU as a run's manifest names it (``hardware.processor``)."""
-    return platform.processor() or cpu_model()
+    """The CPU as a run's manifest names it (``hardware.processor``): its model name, or
+    where there is none what ``platform.processor()`` says (``uname -p`` on Linux says
+    ``x86_64``, which names no model)."""
+    return cpu_model() or platform.processor()
