@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..store.lock import RunBusy
 from ..store.runfolder import folder_state, read_manifest, run_folder
-from . import cost, stopping
+from . import cost, sittings, stopping
 from .config import ExperimentConfig
 from .process import check_device
 from .worker import call_group, pool_worker_init
@@ -77,6 +77,7 @@ def run_all(
     # a driver that trains in-process stops its run at a checkpoint; one that waits for
     # workers or Ray tasks leaves the wait at once to pass the stop on (stopping.py)
     in_process = launcher == "local" and jobs == 1
+    began, outcome = time.time(), "failed"
     try:
         with stopping.handled(raising=not in_process):
             if launcher == "ray":
@@ -91,9 +92,17 @@ def run_all(
                         progress.finished(cfg, root, error, next_starts=False)
             else:
                 _run_pool(groups, jobs, progress)
+        outcome = "finished"
     except KeyboardInterrupt:  # stopping.Stopped too
+        outcome = "stopped"
         progress.bar.close()
         raise
+    finally:
+        sittings.record(
+            results, began, outcome, label=label, runs_to_train=len(todo),
+            runs_finished=progress.done - progress.failures - progress.busy,
+            processes=[len(g) for g in groups], jobs=jobs, launcher=launcher,
+        )  # fmt: skip
     return progress.close()
 
 
