@@ -107,7 +107,7 @@ def test_the_cost_line_prefers_runs_measured_on_this_cpu_in_the_plans_mode(tmp_p
     for i, cfg in enumerate(plan[:2]):  # two measured here in lockstep, fast: 40 s a share
         _timed_run(rerun / str(i), cfg, 40.0, here, kernels=["fast"], lockstep_seeds=[2])
     # not this CPU, not lockstep in every sitting, not fast in every sitting: never used
-    (tmp_path / "reruns" / "notes.md").write_text("a file, not a rerun")
+    (tmp_path / "reruns" / "stray.txt").write_text("a file, not a rerun")
     _timed_run(tmp_path / "reruns" / "elsewhere" / "0", plan[2], 1.0, "Other CPU",
                kernels=["fast"], lockstep_seeds=[2])  # fmt: skip
     _timed_run(tmp_path / "reruns" / "mixed" / "0", plan[3], 1.0, here,
