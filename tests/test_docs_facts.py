@@ -288,3 +288,26 @@ def test_the_old_quick_sentence_is_caught():
            "step says so and skips.")  # fmt: skip
     [(target, compares, _)] = _claims(old)
     assert target == "quick" and compares and "--against" not in _recipes()["quick"]
+
+
+# ------------------------------------------------------------ the lockstep rerun ------
+def test_the_lockstep_protocol_time_the_readme_quotes_fits_its_runs():
+    """README.md's measured lockstep protocol: its 40 runs are in
+    results/reruns/amd-epyc-lockstep/, trained in lockstep with fast kernels on that CPU in
+    every sitting, and the hours it quotes are no less than their cores' time on the 2
+    cores it names (each run's share summed, halved) and at most a quarter more (idle
+    tails, light work beside it); REPRODUCIBILITY.md quotes the same hours."""
+    import json
+
+    said = re.search(r"\*\*(\d+\.\d) h\*\* for the 40 runs on a 2-core AMD EPYC",
+                     " ".join((ROOT / "README.md").read_text().split()))  # fmt: skip
+    assert said, "README.md no longer quotes the measured lockstep protocol"
+    hours = float(said.group(1))
+    manifests = sorted((ROOT / "results/reruns/amd-epyc-lockstep/runs").glob("*/*/*/manifest.json"))
+    runs = [json.loads(m.read_text()) for m in manifests]
+    assert len(runs) == 40 and all(r["status"] == "finished" for r in runs)
+    assert all(r["hardware"]["processor"] == "AMD EPYC" for r in runs)
+    assert all(set(r["kernels"]) == {"fast"} and min(r["lockstep_seeds"]) > 1 for r in runs)
+    core = sum(r["wall_time_s"] for r in runs) / 2 / 3600
+    assert core - 0.05 <= hours <= core * 1.25, (hours, core)
+    assert f"**{hours} h** for the 40 runs" in " ".join(REPRO.split())
