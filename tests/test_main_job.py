@@ -143,13 +143,21 @@ def test_the_cost_line_prefers_runs_measured_on_this_cpu_in_the_plans_mode(tmp_p
         cost.line(plan, 2, tmp_path, groups=[2] * 3, lockstep=True)
 
 
-def test_the_readme_states_the_estimate_the_code_computes():
+def test_the_readme_states_the_estimate_the_code_computes(monkeypatch):
+    """What ``make run`` prints on two cores with its defaults (exact kernels, the seeds of
+    a config in lockstep): the committed runs' times summed per process."""
+    from reproduce.run import launch
+
     hours = re.search(
         r"\((\d+\.\d) h for the 40 runs two at a time", (ROOT / "README.md").read_text()
     )
     assert hours, "README.md no longer states the protocol's estimate"
-    line = cost.line(protocol(EXPERIMENTS, METHODS, SEEDS, False, {}), 2)
-    assert f"estimated wall time {hours.group(1)} h" in line
+    monkeypatch.delenv("REPRODUCE_KERNELS", raising=False)
+    plan = [(c, ROOT / "out" / "run") for c in protocol(EXPERIMENTS, METHODS, SEEDS, False, {})]
+    groups = launch.lockstep_groups(plan, 2)
+    ordered = [c for g in groups for c, _ in g]
+    line = cost.line(ordered, 2, groups=[len(g) for g in groups], lockstep=True)
+    assert f"estimated wall time {hours.group(1)} h from the 40 committed twin(s)' times" in line
 
 
 def test_reproduce_all_refuses_a_missing_committed_folder_by_name(tmp_path, capsys):
