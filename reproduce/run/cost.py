@@ -49,7 +49,7 @@ def in_lockstep(manifest: dict) -> bool | None:
     """True if a run trained in lockstep (more than one seed a process) in every sitting,
     False if in none (or before lockstep existed), None if in some."""
     shared = manifest.get("lockstep_seeds") or []
-    if all(n > 1 for n in shared) and shared:
+    if shared and all(n > 1 for n in shared):
         return True
     return False if all(n == 1 for n in shared) else None
 
@@ -112,11 +112,12 @@ def estimate(
         here, names = measured_here(reference, lockstep, mode)
         both = [h for h in here if h in committed]
         ratio = sum(here[h][0] for h in both) / sum(committed[h][0] for h in both) if both else None
-        times = [here[h][0] if h in here else committed[h][0] * ratio
-                 if ratio is not None and h in committed else None for h in hashes]  # fmt: skip
+        scale = {h for h in hashes if h not in here and h in committed and ratio is not None}
+        times = [here[h][0] if h in here else committed[h][0] * ratio if h in scale else None
+                 for h in hashes]  # fmt: skip
         own = [here[h] for h in hashes if h in here]
-        if any(t is not None for t in times):
-            scaled = sum(1 for h in hashes if h not in here and h in committed and ratio)
+        if own or scale:
+            scaled = len(scale)
             how = "in lockstep" if lockstep else "one run a process"
             basis = (f"from {len(own)} twin(s) measured on this CPU {how} with {mode} kernels "
                      f"({', '.join(names)})")  # fmt: skip
@@ -161,11 +162,20 @@ def line(
     ``groups``: the runs' process sizes in plan order (lockstep; default one run each),
     a group taking its runs' times summed; ``lockstep``: the plan's mode, whose reruns
     measured on this CPU to prefer (``estimate``)."""
-    n, free = len(configs), cpus()
+    return say(len(configs), jobs, estimate(configs, reference, lockstep), groups, lockstep,
+               reference)  # fmt: skip
+
+
+def say(
+    n: int, jobs: int, est: Estimate | None, groups: list[int] | None = None,
+    lockstep: bool | None = None, reference: Path = REFERENCE,
+) -> str:  # fmt: skip
+    """``line`` for ``n`` runs whose ``estimate`` is ``est`` (computed once by a caller that
+    needs it again for the ETA)."""
+    free = cpus()
     head = f"{n} run(s) to train, {jobs} at a time, {free} CPU(s) here (one torch thread each)"
     if jobs > free:
         head += "; more jobs than CPUs: runs share cores and each takes longer"
-    est = estimate(configs, reference, lockstep)
     if est is None:
         return f"{head}; no estimate: no committed run under {reference} has these configs"
     wall = makespan(grouped(est.times, groups), jobs)

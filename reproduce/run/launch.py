@@ -65,14 +65,14 @@ def run_all(
     groups = lockstep_groups(todo, slots, lockstep is not False, most)
     in_lockstep = any(len(g) > 1 for g in groups)
     ordered = [c for g in groups for c, _ in g]
-    if launcher == "local":  # under Ray the cluster's size decides, not this machine's
-        line = cost.line(ordered, jobs, groups=[len(g) for g in groups], lockstep=in_lockstep)
-        print(f"{label}: cost: {line}", flush=True)
-    # the ETA before a run has finished: the twins' times (none under Ray: another
-    # cluster's speed), a process taking its runs' times summed (exact for shares
-    # measured in lockstep, an upper bound for one-a-process twins; a plan mixing
-    # lockstep and single runs takes the lockstep shares for all, an underestimate)
+    # the cost line and the ETA before a run has finished: the twins' times (none under
+    # Ray: the cluster's size and speed decide), a process taking its runs' times summed
+    # (exact for shares measured in lockstep, an upper bound for one-a-process twins; a
+    # plan mixing lockstep and single runs takes the lockstep shares for all)
     est = cost.estimate(ordered, lockstep=in_lockstep) if launcher == "local" else None
+    if launcher == "local":
+        line = cost.say(len(ordered), jobs, est, [len(g) for g in groups], in_lockstep)
+        print(f"{label}: cost: {line}", flush=True)
     progress = Progress(label, groups, est, jobs)  # run_ray sets the cluster's slots
     # a driver that trains in-process stops its run at a checkpoint; one that waits for
     # workers or Ray tasks leaves the wait at once to pass the stop on (stopping.py)
@@ -234,10 +234,7 @@ class Progress:
             per_group = [mean * n for n in sizes]
             basis = f"from the {len(self.costs)} run(s) finished here"
         elif self.estimate:
-            per_group, i = [], 0
-            for n in sizes:
-                per_group.append(sum(self.estimate.times[i : i + n]))
-                i += n
+            per_group = cost.grouped(self.estimate.times, sizes)
             basis = "from the times measured on this CPU" if self.estimate.measured else (
                 "from the committed twins' times")  # fmt: skip
         else:
